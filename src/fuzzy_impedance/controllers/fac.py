@@ -1,0 +1,93 @@
+"""The fuzzy adaptive outer loop (section 3.2, equations 9-13), after Layne and Passino's FMRLC.
+
+One step at the sampling instant ``kT``:
+
+1. force error ``e_f(kT) = f_d(kT) - f_n(kT)`` and its change
+   ``delta e_f = e_f(kT) - e_f(kT - T)`` (or, as the documented alternative,
+   the trapezoidal area ``(e_f(kT) + e_f(kT - T)) T / 2``);
+2. learning mechanism: the fuzzy inverse model (Table 2) maps
+   ``(e_f, delta e_f)`` to the change ``p(kT)``; the knowledge-base modifier
+   adds ``p`` to every FLC centre ``C_ij`` whose rule fired at ``kT - T``
+   (equation 9) and leaves the others (equation 10);
+3. the FLC (Table 3, singletons ``C_ij``) maps ``(e_f, delta e_f)`` to the
+   output ``u_FAC``, the position correction along the normal: the commanded
+   position is ``x_c = x + u_FAC`` (equation 12), so the normal position error
+   seen by the inner loop is ``x - x_c = -u_FAC`` (equation 13).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+
+from ..fuzzy import ts2_kernel
+
+SECOND_INPUT_DIFFERENCE = 0
+SECOND_INPUT_AREA = 1
+SECOND_INPUTS = {"difference": SECOND_INPUT_DIFFERENCE, "area": SECOND_INPUT_AREA}
+
+
+@nb.njit(cache=True)
+def fac_step_kernel(e_f, e_f_prev, has_prev, second_input, T,
+                    inv_cores1, inv_cores2, inv_centres, inv_scales,
+                    flc_cores1, flc_cores2, flc_centres, flc_scales, conj_min,
+                    act_prev, act, mu1, mu2, inv_act):
+    """One FAC step; updates ``flc_centres`` and ``act``/``act_prev`` in place.
+
+    Parameters
+    ----------
+    e_f, e_f_prev : float
+        Force error now and one period ago, N.
+    has_prev : bool
+        False at the first sample: no change, no learning yet.
+    second_input : int
+        ``SECOND_INPUT_DIFFERENCE`` or ``SECOND_INPUT_AREA``.
+    T : float
+        Control period, s.
+    inv_cores1, inv_cores2, inv_centres : float64 arrays
+        Compiled inverse model (Table 2).
+    inv_scales, flc_scales : (3,) float64
+        ``[input-1 half-width, input-2 half-width, output scale]``:
+        ``[8, 6, 0.25]`` and ``[6, 6, 0.0005]`` in the paper.
+    flc_cores1, flc_cores2 : float64 arrays
+        FLC antecedent partitions (Table 3).
+    flc_centres : (n1, n2) float64
+        The adaptive singletons ``C_ij`` (normalised), modified in place.
+    conj_min : int
+        1 for min conjunction, 0 for product.
+    act_prev : (n1, n2) float64
+        Rule activations of the FLC at ``kT - T`` (in); overwritten with the
+        activations at ``kT`` (out).
+    act : (n1, n2) float64
+        Scratch for the activations at ``kT``.
+    mu1, mu2 : float64 arrays
+        Scratch for memberships.
+    inv_act : (7, 7) float64
+        Scratch for the inverse model's activations.
+
+    Returns
+    -------
+    (u_fac, p) : (float, float)
+        FLC output (m) and the centre change applied at this step.
+    """
+    if not has_prev:
+        de = 0.0
+    elif second_input == SECOND_INPUT_AREA:
+        de = 0.5 * (e_f + e_f_prev) * T
+    else:
+        de = e_f - e_f_prev
+    p = 0.0
+    if has_prev:
+        p = ts2_kernel(inv_cores1, inv_cores2, inv_centres, inv_scales[0], inv_scales[1],
+                       inv_scales[2], conj_min, e_f, de, inv_act, mu1, mu2)
+        n1, n2 = flc_centres.shape
+        for i in range(n1):
+            for j in range(n2):
+                if act_prev[i, j] > 0.0:
+                    flc_centres[i, j] += p
+    u = ts2_kernel(flc_cores1, flc_cores2, flc_centres, flc_scales[0], flc_scales[1],
+                   flc_scales[2], conj_min, e_f, de, act, mu1, mu2)
+    n1, n2 = act.shape
+    for i in range(n1):
+        for j in range(n2):
+            act_prev[i, j] = act[i, j]
+    return u, p

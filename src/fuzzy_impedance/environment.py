@@ -1,0 +1,279 @@
+"""Contact environment: a compliant plane with a stiffness schedule and friction.
+
+The paper (section 2) models the environment as a spring of stiffness
+``k_e``; section 4 lets ``k_e`` vary in time (Figure 5b) and rotates the real
+surface by about 15 degrees against the planned one. This module holds that
+model:
+
+* :class:`Plane` -- a point on the surface and its outward unit normal.
+* :class:`StiffnessSchedule` -- ``k_e(t)`` as breakpoints, held ("step") or
+  interpolated ("linear"), constant beyond the ends.
+* :class:`Environment` -- the true plane, the schedule, optional normal
+  damping and Coulomb friction, packed for the compiled kernel
+  :func:`contact_force_kernel`.
+* :func:`mismatched_plane` -- the actual plane: the planned one rotated by a
+  mismatch angle about the axis across the path through the start point.
+
+Sign conventions (used everywhere in the package)
+--------------------------------------------------
+``contact_force_kernel`` returns the force applied *on the robot tip* by the
+surface, in the base frame. The force sensor of the controllers measures the
+opposite, the force the manipulator exerts on the environment (the paper's
+``f_e``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+STEP = 0
+LINEAR = 1
+INTERPOLATIONS = {"step": STEP, "linear": LINEAR}
+
+# Layout of the packed environment parameters (float64 array).
+E_POINT = 0  # 3: a point on the true plane, base frame, m
+E_NORMAL = 3  # 3: outward unit normal of the true plane (points into free space)
+E_DAMPING = 6  # normal damping, N s/m (acts only while penetrating, never pulls)
+E_MU = 7  # Coulomb friction coefficient
+E_VFRIC = 8  # friction regularisation speed, m/s
+E_INTERP = 9  # STEP or LINEAR
+E_SIZE = 10
+
+
+def _unit(v, what):
+    v = np.asarray(v, dtype=float)
+    n = np.linalg.norm(v)
+    if v.shape != (3,) or not np.isfinite(n) or n == 0.0:
+        raise ValueError(f"{what} must be a non-zero 3-vector, got {v.tolist()}")
+    return v / n
+
+
+@dataclass(frozen=True)
+class Plane:
+    """An infinite plane.
+
+    Parameters
+    ----------
+    point : (3,) array_like
+        A point on the plane, base frame, m.
+    normal : (3,) array_like
+        Outward normal (into free space); normalised on construction.
+    """
+
+    point: np.ndarray
+    normal: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "point", np.asarray(self.point, dtype=float).copy())
+        object.__setattr__(self, "normal", _unit(self.normal, "plane normal"))
+
+    def signed_distance(self, p):
+        """Height of ``p`` above the plane along the outward normal, m."""
+        return float(np.dot(self.normal, np.asarray(p, float) - self.point))
+
+
+def rotation_about(axis, angle):
+    """Rotation matrix for ``angle`` (rad) about the unit ``axis`` (Rodrigues)."""
+    a = _unit(axis, "rotation axis")
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+
+
+def mismatched_plane(planned: Plane, path_direction, mismatch_deg):
+    """The actual plane: ``planned`` rotated about the axis across the path.
+
+    The rotation axis lies in the planned plane, perpendicular to the path,
+    through ``planned.point``. A positive angle makes the actual surface
+    *rise* ahead of the tip along the path (by ``L tan(angle)`` after a path
+    length ``L``), so an uncompensated controller presses harder as it goes
+    and keeps contact; a negative angle makes it fall away.
+    """
+    d = np.asarray(path_direction, float)
+    d = d - np.dot(d, planned.normal) * planned.normal
+    d = _unit(d, "path direction (projected on the planned plane)")
+    axis = np.cross(d, planned.normal)
+    # rotating n about (d x n) by +angle tilts it towards -d: the surface rises along d
+    n = rotation_about(axis, np.deg2rad(mismatch_deg)) @ planned.normal
+    return Plane(planned.point, n)
+
+
+@dataclass(frozen=True)
+class StiffnessSchedule:
+    """Environment stiffness ``k_e(t)``, N/m.
+
+    Parameters
+    ----------
+    times : (m,) array_like
+        Breakpoint times, s, non-decreasing, first one at or before 0.
+    values : (m,) array_like
+        Stiffness at each breakpoint, N/m, all > 0.
+    interpolation : {"step", "linear"}
+        "step" holds each value until the next breakpoint; "linear"
+        interpolates. Constant beyond the ends in both cases.
+    """
+
+    times: np.ndarray
+    values: np.ndarray
+    interpolation: str = "step"
+
+    def __post_init__(self):
+        t = np.asarray(self.times, dtype=float)
+        k = np.asarray(self.values, dtype=float)
+        if t.ndim != 1 or t.shape != k.shape or t.size == 0:
+            raise ValueError("stiffness schedule needs matching 1-D times and values")
+        if np.any(np.diff(t) < 0):
+            raise ValueError("stiffness schedule times must be non-decreasing")
+        if np.any(~np.isfinite(k)) or np.any(k <= 0):
+            raise ValueError("stiffness values must be finite and > 0 N/m")
+        if self.interpolation not in INTERPOLATIONS:
+            raise ValueError(f"stiffness interpolation must be one of {sorted(INTERPOLATIONS)}")
+        object.__setattr__(self, "times", t)
+        object.__setattr__(self, "values", k)
+
+    def __call__(self, t):
+        """Stiffness at time ``t`` (scalar or array), N/m."""
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.array([breakpoints_value(self.times, self.values,
+                                          INTERPOLATIONS[self.interpolation], x) for x in tt])
+        return out if np.ndim(t) else float(out[0])
+
+
+@nb.njit(cache=True)
+def breakpoints_value(times, values, mode, t):
+    """Value of a breakpoint table at ``t``: held (``STEP``) or interpolated (``LINEAR``).
+
+    Constant beyond both ends. With ``STEP`` a breakpoint takes effect at its
+    own time (right-continuous), so two breakpoints at the same time make a
+    jump in ``LINEAR`` mode too.
+    """
+    m = times.shape[0]
+    if t < times[0]:
+        return values[0]
+    if t >= times[m - 1]:
+        return values[m - 1]
+    # last index i with times[i] <= t (m is small: linear scan is fastest)
+    i = 0
+    while i + 1 < m and times[i + 1] <= t:
+        i += 1
+    if mode == STEP:
+        return values[i]
+    dt = times[i + 1] - times[i]
+    if dt <= 0.0:
+        return values[i + 1]
+    return values[i] + (values[i + 1] - values[i]) * (t - times[i]) / dt
+
+
+@nb.njit(cache=True)
+def breakpoints_slope(times, values, t):
+    """Slope of the linearly interpolated breakpoint table at ``t`` (0 outside)."""
+    m = times.shape[0]
+    if t < times[0] or t >= times[m - 1]:
+        return 0.0
+    i = 0
+    while i + 1 < m and times[i + 1] <= t:
+        i += 1
+    dt = times[i + 1] - times[i]
+    if dt <= 0.0:
+        return 0.0
+    return (values[i + 1] - values[i]) / dt
+
+
+@nb.njit(cache=True)
+def contact_force_kernel(ep, k_times, k_values, t, p, v, f_out):
+    """Force of the surface on the tip, base frame, N; returns the normal force.
+
+    ``f = f_n n + f_t`` with the penetration ``depth = -n . (p - p_s)``,
+    ``f_n = max(k_e(t) depth + b_e * (-n . v), 0)`` while ``depth > 0`` (zero
+    otherwise), and Coulomb friction against the tangential sliding velocity
+    ``v_t``, regularised near zero speed:
+    ``f_t = -mu f_n v_t / sqrt(|v_t|^2 + v_eps^2)``.
+
+    Parameters
+    ----------
+    ep : (E_SIZE,) float64
+        Packed environment, see the ``E_*`` constants.
+    k_times, k_values : (m,) float64
+        Stiffness schedule breakpoints (s, N/m).
+    t : float
+        Time, s.
+    p, v : (3,) float64
+        Tip position (m) and velocity (m/s), base frame.
+    f_out : (3,) float64
+        Output: force on the tip, N.
+
+    Returns
+    -------
+    float
+        Normal contact force magnitude ``f_n`` >= 0, N.
+    """
+    nx = ep[E_NORMAL]
+    ny = ep[E_NORMAL + 1]
+    nz = ep[E_NORMAL + 2]
+    depth = -(nx * (p[0] - ep[E_POINT]) + ny * (p[1] - ep[E_POINT + 1])
+              + nz * (p[2] - ep[E_POINT + 2]))
+    if depth <= 0.0:
+        f_out[0] = 0.0
+        f_out[1] = 0.0
+        f_out[2] = 0.0
+        return 0.0
+    vn = nx * v[0] + ny * v[1] + nz * v[2]
+    k = breakpoints_value(k_times, k_values, int(ep[E_INTERP]), t)
+    fn = k * depth - ep[E_DAMPING] * vn
+    if fn < 0.0:
+        fn = 0.0
+    vtx = v[0] - vn * nx
+    vty = v[1] - vn * ny
+    vtz = v[2] - vn * nz
+    vt2 = vtx * vtx + vty * vty + vtz * vtz
+    veps = ep[E_VFRIC]
+    c = ep[E_MU] * fn / np.sqrt(vt2 + veps * veps) if (vt2 > 0.0 or veps > 0.0) else 0.0
+    f_out[0] = fn * nx - c * vtx
+    f_out[1] = fn * ny - c * vty
+    f_out[2] = fn * nz - c * vtz
+    return fn
+
+
+@dataclass(frozen=True)
+class Environment:
+    """The true contact surface the robot touches.
+
+    Parameters
+    ----------
+    plane : Plane
+        The actual (true) surface.
+    stiffness : StiffnessSchedule
+        ``k_e(t)``, N/m.
+    damping : float
+        Normal damping ``b_e``, N s/m, >= 0 (default 0: the paper's pure spring).
+    friction_mu : float
+        Coulomb friction coefficient ``mu`` >= 0.
+    friction_velocity : float
+        Regularisation speed ``v_eps`` of the friction, m/s, > 0.
+    """
+
+    plane: Plane
+    stiffness: StiffnessSchedule
+    damping: float = 0.0
+    friction_mu: float = 0.1
+    friction_velocity: float = 1e-3
+
+    def packed(self):
+        """Packed float64 parameters for :func:`contact_force_kernel`."""
+        ep = np.zeros(E_SIZE)
+        ep[E_POINT:E_POINT + 3] = self.plane.point
+        ep[E_NORMAL:E_NORMAL + 3] = self.plane.normal
+        ep[E_DAMPING] = self.damping
+        ep[E_MU] = self.friction_mu
+        ep[E_VFRIC] = self.friction_velocity
+        ep[E_INTERP] = INTERPOLATIONS[self.stiffness.interpolation]
+        return ep
+
+    def contact_force(self, t, p, v=(0.0, 0.0, 0.0)):
+        """Force of the surface on the tip (base frame, N) at time ``t``."""
+        f = np.zeros(3)
+        contact_force_kernel(self.packed(), self.stiffness.times, self.stiffness.values,
+                             float(t), np.asarray(p, float), np.asarray(v, float), f)
+        return f

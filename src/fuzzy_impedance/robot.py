@@ -1,0 +1,1358 @@
+"""3-DOF PUMA 560 arm model: kinematics, dynamics and numba kernels.
+
+The model is the first three joints (waist, shoulder, elbow) of the PUMA 560
+as given by Corke's Robotics Toolbox (``roboticstoolbox.models.DH.Puma560``),
+with the tip placed at the wrist centre.  Standard Denavit-Hartenberg
+convention, SI units throughout (m, rad, kg, kg m^2, N m, N m s/rad).
+
+Two layers are provided:
+
+* :class:`RobotModel`, a frozen dataclass holding the parameters, with
+  convenience methods (allocate their outputs, check their inputs).
+* numba kernels (``*_kernel``), the allocation-free hot path.  They take the
+  packed parameter vector ``p = model.params`` (layout given by the ``P_*``
+  constants), write into caller-provided outputs and use a caller-provided
+  scratch array ``ws`` of length :data:`WS_SIZE`.
+
+Dynamics
+--------
+The equation of motion is::
+
+    M(q) qdd + C(q, qd) qd + g(q) = tau + tau_f(qd) + J(q)^T f_tip
+
+with ``M`` including the rotor (armature) inertia ``G^2 Jm`` on its diagonal
+(exactly as the toolbox's ``rne``), ``g`` the torque needed to hold the arm
+against gravity (the toolbox's ``gravload``), ``tau_f`` the joint friction
+(the toolbox's ``Link.friction``: it opposes the motion and is *added* to the
+motor torque), and ``f_tip`` the force applied *on* the tip (wrist centre) by
+the environment, in the base frame.
+
+The bias ``C qd + g`` is computed by a recursive Newton-Euler pass in link
+frames, ``M`` by the composite-rigid-body algorithm in link frames, and the
+3x3 system is solved by a closed-form LDL^T factorisation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numba
+import numpy as np
+
+__all__ = [
+    "RobotModel",
+    "puma560",
+    "perturbed",
+    "fk_kernel",
+    "jacobian_kernel",
+    "jdot_qd_kernel",
+    "mass_matrix_kernel",
+    "coriolis_kernel",
+    "gravity_kernel",
+    "friction_kernel",
+    "forward_dynamics_kernel",
+    "WS_SIZE",
+    "sincos_kernel",
+    "P_SIZE",
+    "P_A",
+    "P_D",
+    "P_CALPHA",
+    "P_SALPHA",
+    "P_OFFSET",
+    "P_TIP_D",
+    "P_MASS",
+    "P_COM",
+    "P_INERTIA",
+    "P_ARMATURE",
+    "P_VISCOUS",
+    "P_COULOMB",
+    "P_COULOMB_VEL",
+    "P_GRAVITY",
+    "P_MC",
+    "P_GC",
+    "N_BASIS",
+    "MC_ENTRY_LEN",
+    "MC_ENTRY_OFF",
+    "MC_SET_SIZE",
+]
+
+# ---------------------------------------------------------------------------
+# Parameter data
+# ---------------------------------------------------------------------------
+# Source: P. Corke, Robotics Toolbox for Python, roboticstoolbox.models.DH.
+# Puma560 (first three links), which follows P. Corke and B. Armstrong-
+# Helouvry, "A search for consensus among model parameters reported for the
+# PUMA 560 robot", ICRA 1994, and B. Armstrong, O. Khatib and J. Burdick,
+# "The explicit dynamic model and inertial parameters of the PUMA 560 arm",
+# ICRA 1986, pp. 510-518.  Values copied verbatim from the toolbox.
+
+_DEG = math.pi / 180.0
+_INCH = 0.0254
+
+# Standard DH parameters (theta_i = q_i + offset_i).
+# d1 = 26.45 inch (pedestal, mounting surface to shoulder axis) = 0.67183 m.
+_PUMA_D = (26.45 * _INCH, 0.0, 0.15005)  # m
+_PUMA_A = (0.0, 0.4318, 0.0203)  # m
+_PUMA_ALPHA = (math.pi / 2.0, 0.0, -math.pi / 2.0)  # rad
+_PUMA_OFFSET = (0.0, 0.0, 0.0)  # rad
+# Wrist centre: the point (0, 0, d4) in frame 3, d4 = 0.4318 m (link 4's d).
+_PUMA_TIP_D = 0.4318  # m
+
+# Link masses (kg).  m1 = 0: Armstrong et al. give no value; it does not
+# enter tau_1 once the inertia is taken about the link frame.
+_PUMA_MASS = (0.0, 17.4, 4.8)
+# Centre of mass of link i in frame i (m).
+_PUMA_COM = (
+    (0.0, 0.0, 0.0),
+    (-0.3638, 0.006, 0.2275),
+    (-0.0203, -0.0141, 0.070),
+)
+# Inertia about the centre of mass, link-frame axes: [Ixx, Iyy, Izz]
+# (products of inertia are zero), kg m^2.
+_PUMA_INERTIA_DIAG = (
+    (0.0, 0.35, 0.0),
+    (0.13, 0.524, 0.539),
+    (0.066, 0.086, 0.0125),
+)
+# Motor (armature) inertia, kg m^2, referred to the motor shaft.
+_PUMA_JM = (200e-6, 200e-6, 200e-6)
+# Gear ratios (sign encodes the drive direction; |G| is what matters here).
+_PUMA_G = (-62.6111, 107.815, -53.7063)
+# Viscous friction, motor side, N m s/rad.
+_PUMA_B = (1.48e-3, 0.817e-3, 1.38e-3)
+# Coulomb friction, motor side, N m: [Tc+ (used for qd > 0), Tc- (qd < 0)].
+_PUMA_TC = (
+    (0.395, -0.435),
+    (0.126, -0.071),
+    (0.132, -0.105),
+)
+# Joint limits (Wang & Chen 1991, as in the toolbox), rad.
+_PUMA_QLIM = (
+    (-160.0 * _DEG, 160.0 * _DEG),
+    (-45.0 * _DEG, 225.0 * _DEG),
+    (-225.0 * _DEG, 45.0 * _DEG),
+)
+# Maximum joint torques, N m (Armstrong, Khatib and Burdick 1986, table 7).
+_PUMA_TAU_MAX = (97.6, 186.4, 89.4)
+# Maximum joint speeds, rad/s (Corke 1996: motor saturation speed divided by
+# the gear ratio).
+_PUMA_QD_MAX = (1.92, 1.51, 2.40)
+# Gravity in the base frame, m/s^2.
+_GRAVITY = (0.0, 0.0, -9.81)
+
+# ---------------------------------------------------------------------------
+# Packed parameter layout (1-D float64, length P_SIZE), used by the kernels.
+# Per-joint quantities are stored joint-major: element P_X + i for joint i,
+# 3-vectors of link i at P_X + 3 i, 3x3 matrices of link i row-major at
+# P_X + 9 i.  A tip mass is already lumped into link 3 (parallel axes).
+# ---------------------------------------------------------------------------
+P_A = 0  # (3,) DH a_i, m
+P_D = 3  # (3,) DH d_i, m
+P_CALPHA = 6  # (3,) cos(alpha_i)
+P_SALPHA = 9  # (3,) sin(alpha_i)
+P_OFFSET = 12  # (3,) joint offsets, rad
+P_TIP_D = 15  # (1,) tip z-coordinate in frame 3, m
+P_MASS = 16  # (3,) link masses (tip mass lumped into link 3), kg
+P_COM = 19  # (3, 3) COM of link i in frame i, m
+P_INERTIA = 28  # (3, 3, 3) inertia about the COM, link-frame axes, kg m^2
+P_ARMATURE = 55  # (3,) rotor inertia referred to the joint, G^2 Jm, kg m^2
+P_VISCOUS = 58  # (3,) joint-side viscous friction, B G^2, N m s/rad
+P_COULOMB = 61  # (3, 2) joint-side Coulomb friction |G| [Tc+, Tc-], N m
+P_COULOMB_VEL = 67  # (1,) tanh smoothing velocity (0: sign), rad/s
+P_GRAVITY = 70  # (3,) gravity vector, base frame, m/s^2
+# Closed-form dynamics coefficients (see "Closed form" below):
+P_MC = 73  # (3, MC_SET_SIZE) trig-polynomial coefficients of M, dM/dth2,
+#            dM/dth3 (kg m^2), entries M11 M12 M13 M22 M23 M33
+P_GC = P_MC + 3 * 32  # (5, 3) first-moment coefficients (kg m), see below
+P_SIZE = P_GC + 15
+
+# Closed form
+# -----------
+# With theta = q + offset, c2 = cos(theta_2), c23 = cos(theta_2 + theta_3)
+# etc., the mass matrix of an arm with parallel joint-2 and joint-3 axes
+# (alpha_2 = 0, as the PUMA 560) does not depend on theta_1 and each entry is
+# exactly a trigonometric polynomial over the basis
+#   phi = (1, c3, s3, c23, s23, c2, s2, c2^2, c2 s2, c23^2, c23 s23,
+#          cos(2 th2 + th3), sin(2 th2 + th3))                  (N_BASIS = 13)
+# of which entry e uses the first MC_ENTRY_LEN[e] functions (M11 all 13, M12
+# 7, M13 5, M22 3, M23 3, M33 1).  Entry e of coefficient set k (0: M,
+# 1: dM/dth2, 2: dM/dth3) starts at P_MC + MC_SET_SIZE k + MC_ENTRY_OFF[e].
+# The coefficients (lumped inertial parameters, rotor inertia included) are
+# identified exactly when packing, by least squares on a grid of a direct
+# Jacobian-based evaluation of M; the fit residual is checked.
+# Coriolis/centripetal torques follow without approximation from
+#   C(q, qd) qd = Mdot qd - 1/2 d(qd^T M qd)/dq,
+#   Mdot = dM/dth2 qd_2 + dM/dth3 qd_3.
+# The first moment of the whole arm about the base origin, in frame 1,
+#   F(th2, th3) = sum_i m_i (c_i - o_0) = A0 + A1 c2 + A2 s2 + A3 c23 + A4 s23,
+# (A_k at P_GC + 3 k) gives the gravity torque with gamma = R_1^T g:
+#   g_1 = z_0 . (g x F_base),  g_2 = -gamma . dF/dth2,  g_3 = -gamma . dF/dth3.
+N_BASIS = 13
+MC_ENTRY_LEN = (13, 7, 5, 3, 3, 1)
+MC_ENTRY_OFF = (0, 13, 20, 25, 28, 31)
+MC_SET_SIZE = 32
+
+# Scratch layout (``ws``, length WS_SIZE).
+W_COS = 0  # (3,) cos(theta_i)
+W_SIN = 3  # (3,) sin(theta_i)
+W_PHI = 6  # (N_BASIS,) closed-form basis functions
+WS_SIZE = W_PHI + N_BASIS
+
+_NJ = dict(cache=True, fastmath=False, nogil=True)
+# Helpers are inlined at numba-IR level: besides removing call overhead this
+# lets numba drop the reference-count updates of the array arguments.
+_NJI = dict(cache=True, fastmath=False, nogil=True, inline="always")
+
+
+def _skew_sq(v: np.ndarray) -> np.ndarray:
+    """Return ``|v|^2 E - v v^T`` (parallel-axis term per unit mass)."""
+    v = np.asarray(v, dtype=np.float64)
+    return float(v @ v) * np.eye(3) - np.outer(v, v)
+
+
+def _arr(x: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
+    a = np.array(x, dtype=np.float64)
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    a.setflags(write=False)
+    return a
+
+
+def _vec3(x: Any, name: str) -> np.ndarray:
+    a = np.ascontiguousarray(x, dtype=np.float64)
+    if a.shape != (3,):
+        raise ValueError(f"{name} must have shape (3,), got {a.shape}")
+    return a
+
+
+# ---------------------------------------------------------------------------
+# Model
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """Parameters of a 3-DOF revolute arm in standard DH convention.
+
+    All arrays are stored as read-only float64 numpy arrays.
+
+    Parameters
+    ----------
+    name : str
+        Model name.
+    a, d, alpha, offset : array_like, shape (3,)
+        Standard DH link length (m), link offset (m), link twist (rad) and
+        joint-angle offset (rad); ``theta_i = q_i + offset_i``.
+    tip_d : float
+        The tip (wrist centre) is the point ``(0, 0, tip_d)`` of frame 3, m.
+    mass : array_like, shape (3,)
+        Link masses, kg.
+    com : array_like, shape (3, 3)
+        Row ``i``: centre of mass of link ``i`` in link frame ``i``, m.
+    inertia : array_like, shape (3, 3, 3)
+        ``inertia[i]``: inertia tensor of link ``i`` about its centre of
+        mass, link-frame axes, kg m^2.
+    Jm : array_like, shape (3,)
+        Motor rotor inertia (motor side), kg m^2.
+    G : array_like, shape (3,)
+        Gear ratios (motor speed / joint speed); only ``|G|`` is used.
+    B : array_like, shape (3,)
+        Viscous friction coefficient, motor side, N m s/rad.
+    Tc : array_like, shape (3, 2)
+        Coulomb friction, motor side, N m; column 0 applies for ``qd > 0``
+        (positive value), column 1 for ``qd < 0`` (negative value).
+    tip_mass : float, default 0
+        Point mass (payload) at the tip, kg, lumped into link 3 with the
+        parallel-axis theorem in :attr:`params`.
+    gravity_vector : array_like, shape (3,), default (0, 0, -9.81)
+        Gravitational acceleration in the base frame, m/s^2.  (Named
+        ``gravity_vector`` because :meth:`gravity` is the gravity torque.)
+    qlim : array_like, shape (3, 2)
+        Joint limits ``[min, max]``, rad.
+    tau_max : array_like, shape (3,)
+        Actuator torque limits (joint side), N m.
+    qd_max : array_like, shape (3,)
+        Joint speed limits, rad/s.
+    coulomb_velocity : float, default 0
+        If > 0, ``sign(qd)`` in the Coulomb friction is replaced by
+        ``tanh(qd / coulomb_velocity)`` (asymmetry kept), rad/s.
+    perturbation : dict or None
+        Factors applied by :func:`perturbed` (``{"mass": [...],
+        "inertia": [...]}``), ``None`` for a nominal model.
+
+    Notes
+    -----
+    The class is frozen and compares by identity (``eq=False``) because it
+    holds numpy arrays.
+    """
+
+    name: str
+    a: np.ndarray
+    d: np.ndarray
+    alpha: np.ndarray
+    offset: np.ndarray
+    tip_d: float
+    mass: np.ndarray
+    com: np.ndarray
+    inertia: np.ndarray
+    Jm: np.ndarray
+    G: np.ndarray
+    B: np.ndarray
+    Tc: np.ndarray
+    tip_mass: float = 0.0
+    gravity_vector: np.ndarray = field(
+        default_factory=lambda: np.array(_GRAVITY))
+    qlim: np.ndarray = field(default_factory=lambda: np.array(_PUMA_QLIM))
+    tau_max: np.ndarray = field(default_factory=lambda: np.array(_PUMA_TAU_MAX))
+    qd_max: np.ndarray = field(default_factory=lambda: np.array(_PUMA_QD_MAX))
+    coulomb_velocity: float = 0.0
+    perturbation: dict | None = None
+
+    def __post_init__(self) -> None:
+        for nm in ("a", "d", "alpha", "offset", "mass", "Jm", "G", "B",
+                   "gravity_vector", "tau_max", "qd_max"):
+            object.__setattr__(self, nm, _arr(getattr(self, nm), (3,), nm))
+        for nm in ("com", "Tc", "qlim"):
+            shape = (3, 3) if nm == "com" else (3, 2)
+            object.__setattr__(self, nm, _arr(getattr(self, nm), shape, nm))
+        object.__setattr__(self, "inertia",
+                           _arr(self.inertia, (3, 3, 3), "inertia"))
+        object.__setattr__(self, "tip_d", float(self.tip_d))
+        object.__setattr__(self, "tip_mass", float(self.tip_mass))
+        object.__setattr__(self, "coulomb_velocity",
+                           float(self.coulomb_velocity))
+        if np.any(self.mass < 0) or self.tip_mass < 0:
+            raise ValueError("masses must be non-negative")
+        if self.coulomb_velocity < 0:
+            raise ValueError("coulomb_velocity must be >= 0")
+        if np.any(self.qlim[:, 0] > self.qlim[:, 1]):
+            raise ValueError("qlim rows must be [min, max]")
+
+    # -- packed parameters --------------------------------------------------
+    @cached_property
+    def params(self) -> np.ndarray:
+        """Packed parameter vector for the kernels (computed once).
+
+        Returns
+        -------
+        ndarray, shape (P_SIZE,), float64, read-only
+            Layout given by the module constants ``P_A``, ``P_D``,
+            ``P_CALPHA``, ``P_SALPHA``, ``P_OFFSET``, ``P_TIP_D``,
+            ``P_MASS``, ``P_COM``, ``P_INERTIA``, ``P_ARMATURE``,
+            ``P_VISCOUS``, ``P_COULOMB``, ``P_COULOMB_VEL``, ``P_GRAVITY``,
+            ``P_MC``, ``P_GC``.  The tip mass is lumped into link 3: its
+            mass, COM and inertia about the (new) COM are those of the
+            composite body.
+
+        Raises
+        ------
+        ValueError
+            If the closed-form dynamics does not fit the model structure
+            (joint 2 and 3 axes not parallel, ``alpha_2 != 0``).
+        """
+        p = np.zeros(P_SIZE)
+        p[P_A:P_A + 3] = self.a
+        p[P_D:P_D + 3] = self.d
+        p[P_CALPHA:P_CALPHA + 3] = np.cos(self.alpha)
+        p[P_SALPHA:P_SALPHA + 3] = np.sin(self.alpha)
+        p[P_OFFSET:P_OFFSET + 3] = self.offset
+        p[P_TIP_D] = self.tip_d
+        mass, com, inertia = self.lumped_inertial_parameters()
+        p[P_MASS:P_MASS + 3] = mass
+        p[P_COM:P_COM + 9] = com.ravel()
+        p[P_INERTIA:P_INERTIA + 27] = inertia.ravel()
+        armature = self.G ** 2 * self.Jm
+        p[P_ARMATURE:P_ARMATURE + 3] = armature
+        p[P_VISCOUS:P_VISCOUS + 3] = self.B * self.G ** 2
+        p[P_COULOMB:P_COULOMB + 6] = (np.abs(self.G)[:, None] * self.Tc).ravel()
+        p[P_COULOMB_VEL] = self.coulomb_velocity
+        p[P_GRAVITY:P_GRAVITY + 3] = self.gravity_vector
+        mc, gc = _closed_form_coefficients(self.a, self.d, self.alpha, mass,
+                                           com, inertia, armature)
+        p[P_MC:P_MC + 3 * MC_SET_SIZE] = mc.ravel()
+        p[P_GC:P_GC + 15] = gc.ravel()
+        p.setflags(write=False)
+        return p
+
+    def lumped_inertial_parameters(self):
+        """Link masses, COMs and inertias with the tip mass folded in.
+
+        Returns
+        -------
+        mass : ndarray (3,)
+            kg.
+        com : ndarray (3, 3)
+            Row i: COM of link i in frame i, m.
+        inertia : ndarray (3, 3, 3)
+            Inertia about the COM, link-frame axes, kg m^2.
+        """
+        if self.tip_mass > 0.0:
+            return _lump_point_mass(self.mass, self.com, self.inertia,
+                                    self.tip_mass,
+                                    np.array([0.0, 0.0, self.tip_d]))
+        return self.mass.copy(), self.com.copy(), self.inertia.copy()
+
+    # -- kinematics ---------------------------------------------------------
+    def forward_kinematics(self, q: Any) -> np.ndarray:
+        """Tip (wrist centre) position.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Joint angles, rad.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            Tip position in the base frame, m.
+        """
+        out = np.empty(3)
+        fk_kernel(self.params, _vec3(q, "q"), out)
+        return out
+
+    def jacobian(self, q: Any) -> np.ndarray:
+        """Translational tip Jacobian ``d p_tip / d q`` in the base frame.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Joint angles, rad.
+
+        Returns
+        -------
+        ndarray, shape (3, 3)
+            ``J[:, j]`` is the tip velocity (m/s) per unit rate of joint j.
+        """
+        out = np.empty((3, 3))
+        jacobian_kernel(self.params, _vec3(q, "q"), out)
+        return out
+
+    def jacobian_dot_qd(self, q: Any, qd: Any) -> np.ndarray:
+        """The product ``dJ/dt qd`` (tip acceleration at zero ``qdd``).
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (3,)
+            Joint angles (rad) and rates (rad/s).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            ``Jdot(q, qd) @ qd`` in the base frame, m/s^2.
+        """
+        out = np.empty(3)
+        jdot_qd_kernel(self.params, _vec3(q, "q"), _vec3(qd, "qd"), out)
+        return out
+
+    def inverse_kinematics(self, p: Any, elbow: str = "up") -> np.ndarray:
+        """Analytic inverse kinematics for the tip (wrist centre).
+
+        The branch returned is the toolbox's *right-shoulder* arm ("r" in
+        ``Puma560.ikine_a``: the wrist centre lies on the positive side of
+        the shoulder, ``c1 px + s1 py > 0``), the family containing the
+        nominal pose ``qn = [0, 45 deg, -180 deg]``, with the elbow *up*
+        (``elbow="up"``, the default, "u" in ``ikine_a``: the elbow above
+        the shoulder-to-wrist line, as in ``qn``) or down (``elbow="down"``).
+        Each angle is shifted by a multiple of 2 pi into ``qlim`` if possible.
+
+        Parameters
+        ----------
+        p : array_like, shape (3,)
+            Desired tip position in the base frame, m.
+        elbow : {"up", "down"}
+            Elbow branch.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            Joint angles, rad, within ``qlim``.
+
+        Raises
+        ------
+        ValueError
+            If ``p`` is out of reach (closer to the waist axis than the
+            shoulder offset ``d3``, or outside the shoulder-elbow-wrist
+            annulus), or if the solution violates the joint limits.
+        """
+        if elbow not in ("up", "down"):
+            raise ValueError(f"elbow must be 'up' or 'down', got {elbow!r}")
+        px, py, pz = (float(v) for v in _vec3(p, "p"))
+        a2, a3 = float(self.a[1]), float(self.a[2])
+        d1, d3, d4 = float(self.d[0]), float(self.d[2]), self.tip_d
+        if (abs(self.a[0]) > 0 or abs(self.d[1]) > 0
+                or not np.allclose(self.alpha, _PUMA_ALPHA, atol=1e-12)):
+            raise ValueError("analytic IK needs the PUMA 560 DH structure "
+                             "(a1 = d2 = 0, alpha = [pi/2, 0, -pi/2])")
+        rho2 = px * px + py * py - d3 * d3
+        if rho2 < 0.0:
+            raise ValueError(
+                f"point {p!r} unreachable: {math.sqrt(px*px + py*py):.4g} m "
+                f"from the waist axis, closer than the shoulder offset "
+                f"d3 = {abs(d3):.4g} m")
+        r = math.sqrt(rho2)  # right-shoulder branch: r >= 0
+        th1 = math.atan2(py, px) + math.atan2(d3, r)
+        z = pz - d1
+        l3 = math.hypot(a3, d4)
+        phi = math.atan2(d4, a3)
+        cpsi = (r * r + z * z - a2 * a2 - l3 * l3) / (2.0 * a2 * l3)
+        if cpsi > 1.0 + 1e-12 or cpsi < -1.0 - 1e-12:
+            dist = math.hypot(r, z)
+            raise ValueError(
+                f"point {p!r} unreachable: shoulder-to-wrist distance "
+                f"{dist:.4g} m outside [{abs(a2 - l3):.4g}, {a2 + l3:.4g}] m")
+        cpsi = min(1.0, max(-1.0, cpsi))
+        psi = math.acos(cpsi)
+        if elbow == "up":
+            psi = -psi
+        th2 = math.atan2(z, r) - math.atan2(l3 * math.sin(psi),
+                                            a2 + l3 * math.cos(psi))
+        th3 = psi - phi
+        theta = np.array([th1, th2, th3]) - self.offset
+        q = np.empty(3)
+        for i in range(3):
+            lo, hi = self.qlim[i]
+            qi = math.remainder(float(theta[i]), 2.0 * math.pi)
+            cands = [qi + k * 2.0 * math.pi for k in (0, -1, 1, -2, 2)]
+            ok = [c for c in cands if lo - 1e-12 <= c <= hi + 1e-12]
+            if not ok:
+                raise ValueError(
+                    f"point {p!r}: IK solution (right shoulder, elbow "
+                    f"{elbow}) violates the limit of joint {i + 1}: "
+                    f"{math.degrees(qi):.2f} deg not in "
+                    f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg")
+            q[i] = ok[0]
+        return q
+
+    def within_joint_limits(self, q: Any) -> bool:
+        """Whether ``qlim[:, 0] <= q <= qlim[:, 1]`` for every joint.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Joint angles, rad.
+        """
+        q = _vec3(q, "q")
+        return bool(np.all(q >= self.qlim[:, 0]) and np.all(q <= self.qlim[:, 1]))
+
+    # -- dynamics -----------------------------------------------------------
+    def mass_matrix(self, q: Any) -> np.ndarray:
+        """Joint-space inertia matrix including rotor inertia ``G^2 Jm``.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Joint angles, rad.
+
+        Returns
+        -------
+        ndarray, shape (3, 3)
+            Symmetric positive definite ``M(q)``, kg m^2.
+        """
+        out = np.empty((3, 3))
+        mass_matrix_kernel(self.params, _vec3(q, "q"), out, np.empty(WS_SIZE))
+        return out
+
+    def coriolis(self, q: Any, qd: Any) -> np.ndarray:
+        """Coriolis and centripetal torque vector ``C(q, qd) qd``.
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (3,)
+            Joint angles (rad) and rates (rad/s).
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            N m.
+        """
+        out = np.empty(3)
+        coriolis_kernel(self.params, _vec3(q, "q"), _vec3(qd, "qd"), out,
+                        np.empty(WS_SIZE))
+        return out
+
+    def gravity_load(self, q: Any) -> np.ndarray:
+        """Alias of :meth:`gravity`."""
+        return self.gravity(q)
+
+    def gravity(self, q: Any) -> np.ndarray:
+        """Joint torque needed to hold the arm static against gravity.
+
+        Same sign as the toolbox's ``gravload``.
+
+        Parameters
+        ----------
+        q : array_like, shape (3,)
+            Joint angles, rad.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            N m.
+        """
+        out = np.empty(3)
+        gravity_kernel(self.params, _vec3(q, "q"), out, np.empty(WS_SIZE))
+        return out
+
+    def friction(self, qd: Any) -> np.ndarray:
+        """Joint friction torque (joint side), to be *added* to the motor torque.
+
+        ``tau_f = -(B G^2 qd + |G| Tc[+ or -])``, i.e. negative for
+        ``qd > 0`` (toolbox sign convention), zero Coulomb term at
+        ``qd == 0``; with ``coulomb_velocity > 0`` the Coulomb switch is
+        ``Tc+ max(t, 0) + Tc- max(-t, 0)`` with ``t = tanh(qd / v)``.
+
+        Parameters
+        ----------
+        qd : array_like, shape (3,)
+            Joint rates, rad/s.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            N m.
+        """
+        out = np.empty(3)
+        friction_kernel(self.params, _vec3(qd, "qd"), out)
+        return out
+
+    def forward_dynamics(self, q: Any, qd: Any, tau: Any,
+                         f_tip: Any = None) -> np.ndarray:
+        """Joint accelerations.
+
+        Solves ``M qdd + C qd + g = tau + friction(qd) + J^T f_tip``.
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (3,)
+            Joint angles (rad) and rates (rad/s).
+        tau : array_like, shape (3,)
+            Motor torques referred to the joints, N m.
+        f_tip : array_like, shape (3,), optional
+            Force applied on the tip by the environment, base frame, N.
+            Default zero.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            ``qdd``, rad/s^2.
+        """
+        f = np.zeros(3) if f_tip is None else _vec3(f_tip, "f_tip")
+        out = np.empty(3)
+        forward_dynamics_kernel(self.params, _vec3(q, "q"), _vec3(qd, "qd"),
+                                _vec3(tau, "tau"), f, out, np.empty(WS_SIZE))
+        return out
+
+
+def _lump_point_mass(mass: np.ndarray, com: np.ndarray, inertia: np.ndarray,
+                     mt: float, pt: np.ndarray):
+    """Fold a point mass ``mt`` at ``pt`` (frame 3) into link 3."""
+    mass = mass.copy()
+    com = com.copy()
+    inertia = inertia.copy()
+    m3 = mass[2]
+    r3 = com[2]
+    mtot = m3 + mt
+    rc = (m3 * r3 + mt * pt) / mtot
+    inertia[2] = inertia[2] + m3 * _skew_sq(r3 - rc) + mt * _skew_sq(pt - rc)
+    mass[2] = mtot
+    com[2] = rc
+    return mass, com, inertia
+
+
+def puma560(tip_mass: float = 0.0, coulomb_velocity: float = 0.0) -> RobotModel:
+    """Nominal 3-DOF PUMA 560 (first three joints of the toolbox model).
+
+    Parameters
+    ----------
+    tip_mass : float
+        Payload point mass at the wrist centre, kg.
+    coulomb_velocity : float
+        Coulomb friction smoothing velocity, rad/s (0: discontinuous sign).
+
+    Returns
+    -------
+    RobotModel
+    """
+    inertia = np.array([np.diag(v) for v in _PUMA_INERTIA_DIAG])
+    return RobotModel(
+        name="PUMA 560 (3-DOF)",
+        a=_PUMA_A, d=_PUMA_D, alpha=_PUMA_ALPHA, offset=_PUMA_OFFSET,
+        tip_d=_PUMA_TIP_D, mass=_PUMA_MASS, com=_PUMA_COM, inertia=inertia,
+        Jm=_PUMA_JM, G=_PUMA_G, B=_PUMA_B, Tc=_PUMA_TC, tip_mass=tip_mass,
+        gravity_vector=_GRAVITY, qlim=_PUMA_QLIM, tau_max=_PUMA_TAU_MAX,
+        qd_max=_PUMA_QD_MAX, coulomb_velocity=coulomb_velocity,
+        perturbation=None,
+    )
+
+
+def perturbed(model: RobotModel, low: float = 1.1, high: float = 1.3,
+              rng: np.random.Generator | None = None) -> RobotModel:
+    """Copy of ``model`` with scaled link masses and inertia tensors.
+
+    Three mass factors (one per link) are drawn first, then three inertia
+    factors, each uniform in ``[low, high]``.  Centres of mass, the tip mass
+    and all other parameters are unchanged.
+
+    Parameters
+    ----------
+    model : RobotModel
+    low, high : float
+        Factor range, ``0 < low <= high``.
+    rng : numpy.random.Generator, optional
+        Random source (seeded by the caller); a fresh unseeded generator if
+        ``None``.
+
+    Returns
+    -------
+    RobotModel
+        New model with ``perturbation = {"mass": [...], "inertia": [...]}``.
+    """
+    low = float(low)
+    high = float(high)
+    if not (low > 0.0):
+        raise ValueError(f"low must be > 0, got {low}")
+    if low > high:
+        raise ValueError(f"low ({low}) must be <= high ({high})")
+    if rng is None:
+        rng = np.random.default_rng()
+    fm = rng.uniform(low, high, size=3)
+    fi = rng.uniform(low, high, size=3)
+    return dataclasses.replace(
+        model,
+        name=model.name + " (perturbed)",
+        mass=model.mass * fm,
+        inertia=model.inertia * fi[:, None, None],
+        perturbation={"mass": [float(x) for x in fm],
+                      "inertia": [float(x) for x in fi]},
+    )
+
+
+# ---------------------------------------------------------------------------
+# Pack-time reference evaluation and closed-form identification (numpy)
+# ---------------------------------------------------------------------------
+def _dh_frames(a, d, alpha, theta):
+    """Rotations (4, 3, 3) and origins (4, 3) of frames 0..3, base frame."""
+    R = np.zeros((4, 3, 3))
+    o = np.zeros((4, 3))
+    T = np.eye(4)
+    R[0] = T[:3, :3]
+    for i in range(3):
+        ct, st = math.cos(theta[i]), math.sin(theta[i])
+        ca, sa = math.cos(alpha[i]), math.sin(alpha[i])
+        A = np.array([[ct, -st * ca, st * sa, a[i] * ct],
+                      [st, ct * ca, -ct * sa, a[i] * st],
+                      [0.0, sa, ca, d[i]],
+                      [0.0, 0.0, 0.0, 1.0]])
+        T = T @ A
+        R[i + 1] = T[:3, :3]
+        o[i + 1] = T[:3, 3]
+    return R, o
+
+
+def _reference_mass_matrix(a, d, alpha, theta, mass, com, inertia, armature):
+    """``sum_i m_i Jv_i^T Jv_i + Jw_i^T I_i Jw_i + diag(G^2 Jm)`` (slow)."""
+    R, o = _dh_frames(a, d, alpha, theta)
+    M = np.diag(np.asarray(armature, dtype=np.float64))
+    for i in range(3):
+        c = o[i + 1] + R[i + 1] @ com[i]
+        Jv = np.zeros((3, 3))
+        Jw = np.zeros((3, 3))
+        for j in range(i + 1):
+            z = R[j][:, 2]
+            Jv[:, j] = np.cross(z, c - o[j])
+            Jw[:, j] = z
+        I0 = R[i + 1] @ inertia[i] @ R[i + 1].T
+        M += mass[i] * (Jv.T @ Jv) + Jw.T @ I0 @ Jw
+    return M
+
+
+def _reference_first_moment(a, d, alpha, theta, mass, com):
+    """First moment of the arm about o_0, frame-1 components (slow)."""
+    R, o = _dh_frames(a, d, alpha, theta)
+    F = np.zeros(3)
+    for i in range(3):
+        F += mass[i] * (o[i + 1] + R[i + 1] @ com[i] - o[0])
+    return R[1].T @ F
+
+
+def _basis(th2: float, th3: float) -> np.ndarray:
+    """Closed-form basis ``phi`` (N_BASIS,), see the layout comment."""
+    c2, s2 = math.cos(th2), math.sin(th2)
+    c3, s3 = math.cos(th3), math.sin(th3)
+    c23, s23 = math.cos(th2 + th3), math.sin(th2 + th3)
+    return np.array([1.0, c3, s3, c23, s23, c2, s2, c2 * c2, c2 * s2,
+                     c23 * c23, c23 * s23, math.cos(2.0 * th2 + th3),
+                     math.sin(2.0 * th2 + th3)])
+
+
+def _basis_derivatives() -> tuple[np.ndarray, np.ndarray]:
+    """Matrices D2, D3 with ``d phi_k / d th = sum_j D[k, j] phi_j``."""
+    D2 = np.zeros((N_BASIS, N_BASIS))
+    D3 = np.zeros((N_BASIS, N_BASIS))
+    # theta_2: c23, s23, c2, s2, c2^2, c2 s2, c23^2, c23 s23, cos/sin(2th2+th3)
+    D2[3, 4], D2[4, 3] = -1.0, 1.0
+    D2[5, 6], D2[6, 5] = -1.0, 1.0
+    D2[7, 8] = -2.0
+    D2[8, 7], D2[8, 0] = 2.0, -1.0
+    D2[9, 10] = -2.0
+    D2[10, 9], D2[10, 0] = 2.0, -1.0
+    D2[11, 12], D2[12, 11] = -2.0, 2.0
+    # theta_3: c3, s3, c23, s23, c23^2, c23 s23, cos/sin(2th2+th3)
+    D3[1, 2], D3[2, 1] = -1.0, 1.0
+    D3[3, 4], D3[4, 3] = -1.0, 1.0
+    D3[9, 10] = -2.0
+    D3[10, 9], D3[10, 0] = 2.0, -1.0
+    D3[11, 12], D3[12, 11] = -1.0, 1.0
+    return D2, D3
+
+
+def _closed_form_coefficients(a, d, alpha, mass, com, inertia, armature):
+    """Identify the closed-form coefficients (see the layout comment).
+
+    Returns
+    -------
+    mc : ndarray (3, MC_SET_SIZE)
+        Coefficients of M, dM/dth2, dM/dth3.
+    gc : ndarray (5, 3)
+        First-moment coefficients A0..A4.
+    """
+    n = 7  # grid points per angle (harmonics up to 2 need >= 5)
+    grid = 2.0 * math.pi * (np.arange(n) + 0.25) / n
+    phis, ms, fs = [], [], []
+    for th2 in grid:
+        for th3 in grid:
+            th = np.array([0.0, th2, th3])
+            phis.append(_basis(th2, th3))
+            ms.append(_reference_mass_matrix(a, d, alpha, th, mass, com,
+                                             inertia, armature))
+            fs.append(_reference_first_moment(a, d, alpha, th, mass, com))
+    Phi = np.array(phis)
+    Ms = np.array(ms)
+    Fs = np.array(fs)
+    scale_m = 1.0 + float(np.max(np.abs(Ms)))
+    entries = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+    D2, D3 = _basis_derivatives()
+    mc = np.zeros((3, MC_SET_SIZE))
+    for e, (r, c) in enumerate(entries):
+        ln, off = MC_ENTRY_LEN[e], MC_ENTRY_OFF[e]
+        coef, *_ = np.linalg.lstsq(Phi[:, :ln], Ms[:, r, c], rcond=None)
+        resid = float(np.max(np.abs(Phi[:, :ln] @ coef - Ms[:, r, c])))
+        if resid > 1e-11 * scale_m:
+            raise ValueError(
+                "closed-form dynamics does not fit this arm (needs parallel "
+                f"joint-2 and joint-3 axes, alpha_2 = 0): M[{r},{c}] residual "
+                f"{resid:.3g}")
+        full = np.zeros(N_BASIS)
+        full[:ln] = coef
+        mc[0, off:off + ln] = coef
+        mc[1, off:off + ln] = (D2.T @ full)[:ln]
+        mc[2, off:off + ln] = (D3.T @ full)[:ln]
+    psi = Phi[:, [0, 5, 6, 3, 4]]  # 1, c2, s2, c23, s23
+    gc, *_ = np.linalg.lstsq(psi, Fs, rcond=None)
+    resid = float(np.max(np.abs(psi @ gc - Fs)))
+    if resid > 1e-11 * (1.0 + float(np.max(np.abs(Fs)))):
+        raise ValueError("closed-form gravity does not fit this arm (needs "
+                         f"alpha_2 = 0): residual {resid:.3g}")
+    return mc, gc
+
+
+# ---------------------------------------------------------------------------
+# numba kernels
+# ---------------------------------------------------------------------------
+# sin/cos: Cody-Waite reduction by pi/2 (fdlibm's 33+33+53-bit split of
+# pi/2) and the fdlibm/FreeBSD minimax kernels on [-pi/4, pi/4]; within
+# 1 ulp of libm for |x| < 1e6 (joint angles are far smaller), NaN in, NaN
+# out (verified against libm in the tests).  Branch-free (the quadrant is applied by exact 0/1 and +-1 weights),
+# which is about twice as fast as two libm calls and, unlike a branchy
+# version, lets numba prune all reference counting in the inlined kernels.
+_INVPIO2 = 6.36619772367581382433e-01  # 2/pi
+_PIO2_1 = 1.57079632673412561417e+00  # first 33 bits of pi/2
+_PIO2_1T = 6.07710050650619224932e-11  # pi/2 - _PIO2_1
+_RND = 6755399441055744.0  # 1.5 * 2^52: (t + _RND) - _RND rounds t
+_S1 = -1.66666666666666324348e-01
+_S2 = 8.33333333332248946124e-03
+_S3 = -1.98412698298579493134e-04
+_S4 = 2.75573137070700676789e-06
+_S5 = -2.50507602534068634195e-08
+_S6 = 1.58969099521155010221e-10
+_C1 = 4.16666666666666019037e-02
+_C2 = -1.38888888888741095749e-03
+_C3 = 2.48015872894767294178e-05
+_C4 = -2.75573143513906633035e-07
+_C5 = 2.08757232129817482790e-09
+_C6 = -1.13596475577881948265e-11
+
+
+@numba.njit(**_NJI)
+def _sincos(x):
+    """``(sin(x), cos(x))``, 1 ulp for |x| < 1e6."""
+    k = (x * _INVPIO2 + _RND) - _RND  # nearest integer to x / (pi/2)
+    r = (x - k * _PIO2_1) - k * _PIO2_1T  # |r| <= pi/4
+    z = r * r
+    z2 = z * z
+    z4 = z2 * z2
+    # Estrin evaluation of the fdlibm polynomials (short dependency chains)
+    ps = (_S1 + _S2 * z) + z2 * (_S3 + _S4 * z) + z4 * (_S5 + _S6 * z)
+    sr = r + (z * r) * ps
+    pc = (_C1 + _C2 * z) + z2 * (_C3 + _C4 * z) + z4 * (_C5 + _C6 * z)
+    hz = 0.5 * z
+    v = 1.0 - hz
+    cr = v + (((1.0 - v) - hz) + z2 * pc)
+    n = int(k)
+    odd = float(n & 1)
+    even = 1.0 - odd
+    sign = 1.0 - float(n & 2)
+    return (even * sr + odd * cr) * sign, (even * cr - odd * sr) * sign
+
+
+@numba.njit(**_NJ)
+def sincos_kernel(x, out2):
+    """``out2[:] = (sin(x), cos(x))`` with the kernels' implementation."""
+    s, c = _sincos(x)
+    out2[0] = s
+    out2[1] = c
+
+
+@numba.njit(**_NJI)
+def _rot(c, s, ca, sa, vx, vy, vz):
+    """``Rz(theta) Rx(alpha) v``: frame i components -> frame i-1."""
+    w = ca * vy - sa * vz
+    return c * vx - s * w, s * vx + c * w, sa * vy + ca * vz
+
+
+@numba.njit(**_NJI)
+def _rot_t(c, s, ca, sa, vx, vy, vz):
+    """``(Rz(theta) Rx(alpha))^T v``: frame i-1 components -> frame i."""
+    ux = c * vx + s * vy
+    uy = c * vy - s * vx
+    return ux, ca * uy + sa * vz, ca * vz - sa * uy
+
+
+@numba.njit(**_NJI)
+def _trig6(p, q):
+    s0, c0 = _sincos(q[0] + p[P_OFFSET])
+    s1, c1 = _sincos(q[1] + p[P_OFFSET + 1])
+    s2, c2 = _sincos(q[2] + p[P_OFFSET + 2])
+    return c0, s0, c1, s1, c2, s2
+
+
+@numba.njit(**_NJI)
+def _trig_basis(p, q, ws):
+    """Store cos/sin of theta and the closed-form basis into ``ws``."""
+    c0, s0, c1, s1, c2, s2 = _trig6(p, q)
+    ws[W_COS] = c0
+    ws[W_COS + 1] = c1
+    ws[W_COS + 2] = c2
+    ws[W_SIN] = s0
+    ws[W_SIN + 1] = s1
+    ws[W_SIN + 2] = s2
+    # joint numbering of the basis: c2 = cos(theta_2) is c1 here, etc.
+    c23 = c1 * c2 - s1 * s2
+    s23 = s1 * c2 + c1 * s2
+    ws[W_PHI] = 1.0
+    ws[W_PHI + 1] = c2
+    ws[W_PHI + 2] = s2
+    ws[W_PHI + 3] = c23
+    ws[W_PHI + 4] = s23
+    ws[W_PHI + 5] = c1
+    ws[W_PHI + 6] = s1
+    ws[W_PHI + 7] = c1 * c1
+    ws[W_PHI + 8] = c1 * s1
+    ws[W_PHI + 9] = c23 * c23
+    ws[W_PHI + 10] = c23 * s23
+    ws[W_PHI + 11] = c1 * c23 - s1 * s23
+    ws[W_PHI + 12] = s1 * c23 + c1 * s23
+
+
+@numba.njit(**_NJI)
+def _poly(p, off, n, ws):
+    """``sum_k p[off + k] phi_k`` over the first n basis functions."""
+    # two partial sums (even / odd k) halve the dependency chain
+    acc0 = p[off]
+    acc1 = 0.0
+    for k in range(1, n, 2):
+        acc1 += p[off + k] * ws[W_PHI + k]
+    for k in range(2, n, 2):
+        acc0 += p[off + k] * ws[W_PHI + k]
+    return acc0 + acc1
+
+
+@numba.njit(**_NJI)
+def _msym(p, base, ws):
+    """Upper triangle (11, 12, 13, 22, 23, 33) of coefficient set ``base``."""
+    return (_poly(p, base, 13, ws), _poly(p, base + 13, 7, ws),
+            _poly(p, base + 20, 5, ws), _poly(p, base + 25, 3, ws),
+            _poly(p, base + 28, 3, ws), p[base + 31])
+
+
+@numba.njit(**_NJI)
+def _cqd(p, qd, ws):
+    """``C(q, qd) qd`` from the closed form (needs ``_trig_basis``)."""
+    a11, a12, a13, a22, a23, a33 = _msym(p, P_MC + MC_SET_SIZE, ws)
+    b11, b12, b13, b22, b23, b33 = _msym(p, P_MC + 2 * MC_SET_SIZE, ws)
+    v1 = qd[0]
+    v2 = qd[1]
+    v3 = qd[2]
+    # Mdot = dM/dth2 qd2 + dM/dth3 qd3
+    d11 = a11 * v2 + b11 * v3
+    d12 = a12 * v2 + b12 * v3
+    d13 = a13 * v2 + b13 * v3
+    d22 = a22 * v2 + b22 * v3
+    d23 = a23 * v2 + b23 * v3
+    d33 = a33 * v2 + b33 * v3
+    # 1/2 qd^T (dM/dth) qd
+    v12 = v1 * v2
+    v13 = v1 * v3
+    v23 = v2 * v3
+    k2 = 0.5 * (a11 * v1 * v1 + a22 * v2 * v2 + a33 * v3 * v3) \
+        + (a12 * v12 + a13 * v13 + a23 * v23)
+    k3 = 0.5 * (b11 * v1 * v1 + b22 * v2 * v2 + b33 * v3 * v3) \
+        + (b12 * v12 + b13 * v13 + b23 * v23)
+    return (d11 * v1 + d12 * v2 + d13 * v3,
+            d12 * v1 + d22 * v2 + d23 * v3 - k2,
+            d13 * v1 + d23 * v2 + d33 * v3 - k3)
+
+
+@numba.njit(**_NJI)
+def _grav(p, ws):
+    """Gravity holding torque from the closed form (needs ``_trig_basis``)."""
+    ca = p[P_CALPHA]
+    sa = p[P_SALPHA]
+    gx, gy, gz = _rot_t(ws[W_COS], ws[W_SIN], ca, sa, p[P_GRAVITY],
+                        p[P_GRAVITY + 1], p[P_GRAVITY + 2])
+    c2 = ws[W_PHI + 5]
+    s2 = ws[W_PHI + 6]
+    c23 = ws[W_PHI + 3]
+    s23 = ws[W_PHI + 4]
+    k = P_GC
+    # F, dF/dth2, dF/dth3 (frame 1), component by component
+    fx = p[k] + p[k + 3] * c2 + p[k + 6] * s2 + p[k + 9] * c23 + p[k + 12] * s23
+    fy = p[k + 1] + p[k + 4] * c2 + p[k + 7] * s2 + p[k + 10] * c23 \
+        + p[k + 13] * s23
+    fz = p[k + 2] + p[k + 5] * c2 + p[k + 8] * s2 + p[k + 11] * c23 \
+        + p[k + 14] * s23
+    e3x = p[k + 12] * c23 - p[k + 9] * s23
+    e3y = p[k + 13] * c23 - p[k + 10] * s23
+    e3z = p[k + 14] * c23 - p[k + 11] * s23
+    e2x = p[k + 6] * c2 - p[k + 3] * s2 + e3x
+    e2y = p[k + 7] * c2 - p[k + 4] * s2 + e3y
+    e2z = p[k + 8] * c2 - p[k + 5] * s2 + e3z
+    # z_0 in frame 1 is (0, sa, ca)
+    t1 = sa * (gz * fx - gx * fz) + ca * (gx * fy - gy * fx)
+    t2 = -(gx * e2x + gy * e2y + gz * e2z)
+    t3 = -(gx * e3x + gy * e3y + gz * e3z)
+    return t1, t2, t3
+
+
+@numba.njit(**_NJI)
+def _tip_vectors(p, c0, s0, c1, s1, c2, s2):
+    """Tip relative to o_2, o_1, o_0 in frames 2, 1, 0 (9-tuple)."""
+    x2, y2, z2 = _rot(c2, s2, p[P_CALPHA + 2], p[P_SALPHA + 2], 0.0, 0.0,
+                      p[P_TIP_D])
+    x2 += p[P_A + 2] * c2
+    y2 += p[P_A + 2] * s2
+    z2 += p[P_D + 2]
+    x1, y1, z1 = _rot(c1, s1, p[P_CALPHA + 1], p[P_SALPHA + 1], x2, y2, z2)
+    x1 += p[P_A + 1] * c1
+    y1 += p[P_A + 1] * s1
+    z1 += p[P_D + 1]
+    x0, y0, z0 = _rot(c0, s0, p[P_CALPHA], p[P_SALPHA], x1, y1, z1)
+    x0 += p[P_A] * c0
+    y0 += p[P_A] * s0
+    z0 += p[P_D]
+    return x0, y0, z0, x1, y1, z1, x2, y2, z2
+
+
+@numba.njit(**_NJI)
+def _jt_f(p, ws, fx, fy, fz):
+    """``J(q)^T f`` for a base-frame tip force (needs ``_trig_basis``)."""
+    c0 = ws[W_COS]
+    c1 = ws[W_COS + 1]
+    c2 = ws[W_COS + 2]
+    s0 = ws[W_SIN]
+    s1 = ws[W_SIN + 1]
+    s2 = ws[W_SIN + 2]
+    x0, y0, z0, x1, y1, z1, x2, y2, z2 = _tip_vectors(p, c0, s0, c1, s1,
+                                                      c2, s2)
+    # tau_j = z_{j-1} . ((p - o_{j-1}) x f), in frame j-1
+    t0 = x0 * fy - y0 * fx
+    fx, fy, fz = _rot_t(c0, s0, p[P_CALPHA], p[P_SALPHA], fx, fy, fz)
+    t1 = x1 * fy - y1 * fx
+    fx, fy, fz = _rot_t(c1, s1, p[P_CALPHA + 1], p[P_SALPHA + 1], fx, fy, fz)
+    t2 = x2 * fy - y2 * fx
+    return t0, t1, t2
+
+
+@numba.njit(**_NJI)
+def _friction(visc, cpos, cneg, vc, v):
+    """Joint friction for one joint (scalars: joint-side coefficients)."""
+    if vc > 0.0:
+        t = math.tanh(v / vc)
+        coul = cpos * max(t, 0.0) - cneg * min(t, 0.0)
+    elif v > 0.0:
+        coul = cpos
+    elif v < 0.0:
+        coul = cneg
+    else:
+        coul = 0.0
+    return -(visc * v + coul)
+
+
+@numba.njit(**_NJI)
+def _friction_j(p, qd, i):
+    k = P_COULOMB + 2 * i
+    return _friction(p[P_VISCOUS + i], p[k], p[k + 1], p[P_COULOMB_VEL],
+                     qd[i])
+
+
+@numba.njit(**_NJI)
+def _link_fwd(p, i, c, s, qdi, st):
+    """Forward velocity/acceleration step for zero joint acceleration.
+
+    ``st = (wx, wy, wz, dwx, dwy, dwz, ax, ay, az)``: angular velocity,
+    angular acceleration and origin acceleration of link i-1 in frame i-1;
+    returns the same for link i in frame i.
+    """
+    wx, wy, wz, dwx, dwy, dwz, ax, ay, az = st
+    ca = p[P_CALPHA + i]
+    sa = p[P_SALPHA + i]
+    # in frame i-1: domega += omega x (z qd), z = e_z
+    dwx = dwx + qdi * wy
+    dwy = dwy - qdi * wx
+    wz = wz + qdi
+    wx, wy, wz = _rot_t(c, s, ca, sa, wx, wy, wz)
+    dwx, dwy, dwz = _rot_t(c, s, ca, sa, dwx, dwy, dwz)
+    ax, ay, az = _rot_t(c, s, ca, sa, ax, ay, az)
+    # p* = o_i - o_{i-1} in frame i
+    d = p[P_D + i]
+    px = p[P_A + i]
+    py = d * sa
+    pz = d * ca
+    ux = wy * pz - wz * py
+    uy = wz * px - wx * pz
+    uz = wx * py - wy * px
+    ax = ax + (dwy * pz - dwz * py) + (wy * uz - wz * uy)
+    ay = ay + (dwz * px - dwx * pz) + (wz * ux - wx * uz)
+    az = az + (dwx * py - dwy * px) + (wx * uy - wy * ux)
+    return wx, wy, wz, dwx, dwy, dwz, ax, ay, az
+
+
+@numba.njit(**_NJ)
+def fk_kernel(p, q, out3):
+    """Tip position in the base frame.
+
+    Parameters
+    ----------
+    p : ndarray (P_SIZE,)
+        Packed parameters.
+    q : ndarray (3,)
+        Joint angles, rad.
+    out3 : ndarray (3,)
+        Output, m.
+    """
+    c0, s0, c1, s1, c2, s2 = _trig6(p, q)
+    t = _tip_vectors(p, c0, s0, c1, s1, c2, s2)
+    out3[0] = t[0]
+    out3[1] = t[1]
+    out3[2] = t[2]
+
+
+@numba.njit(**_NJ)
+def jacobian_kernel(p, q, out33):
+    """Translational tip Jacobian (base frame).
+
+    Parameters
+    ----------
+    p : ndarray (P_SIZE,)
+        Packed parameters.
+    q : ndarray (3,)
+        Joint angles, rad.
+    out33 : ndarray (3, 3)
+        Output ``d p_tip / d q``, m/rad.
+    """
+    c0, s0, c1, s1, c2, s2 = _trig6(p, q)
+    x0, y0, z0, x1, y1, z1, x2, y2, z2 = _tip_vectors(p, c0, s0, c1, s1,
+                                                      c2, s2)
+    ca0 = p[P_CALPHA]
+    sa0 = p[P_SALPHA]
+    # column j: e_z x (p - o_{j-1}) in frame j-1, rotated to the base
+    out33[0, 0] = -y0
+    out33[1, 0] = x0
+    out33[2, 0] = 0.0
+    u, v, w = _rot(c0, s0, ca0, sa0, -y1, x1, 0.0)
+    out33[0, 1] = u
+    out33[1, 1] = v
+    out33[2, 1] = w
+    u, v, w = _rot(c1, s1, p[P_CALPHA + 1], p[P_SALPHA + 1], -y2, x2, 0.0)
+    u, v, w = _rot(c0, s0, ca0, sa0, u, v, w)
+    out33[0, 2] = u
+    out33[1, 2] = v
+    out33[2, 2] = w
+
+
+@numba.njit(**_NJ)
+def jdot_qd_kernel(p, q, qd, out3):
+    """``Jdot(q, qd) qd``: tip acceleration for zero ``qdd``, base frame.
+
+    Parameters
+    ----------
+    p : ndarray (P_SIZE,)
+        Packed parameters.
+    q, qd : ndarray (3,)
+        Joint angles (rad) and rates (rad/s).
+    out3 : ndarray (3,)
+        Output, m/s^2.
+    """
+    c0, s0, c1, s1, c2, s2 = _trig6(p, q)
+    w = _link_fwd(p, 0, c0, s0, qd[0],
+                  (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    w = _link_fwd(p, 1, c1, s1, qd[1], w)
+    wx, wy, wz, dwx, dwy, dwz, ax, ay, az = _link_fwd(p, 2, c2, s2, qd[2], w)
+    td = p[P_TIP_D]
+    # tip point r = (0, 0, td): a + dw x r + w x (w x r)
+    ux = wy * td
+    uy = -wx * td
+    ax = ax + dwy * td - wz * uy
+    ay = ay - dwx * td + wz * ux
+    az = az + (wx * uy - wy * ux)
+    ax, ay, az = _rot(c2, s2, p[P_CALPHA + 2], p[P_SALPHA + 2], ax, ay, az)
+    ax, ay, az = _rot(c1, s1, p[P_CALPHA + 1], p[P_SALPHA + 1], ax, ay, az)
+    ax, ay, az = _rot(c0, s0, p[P_CALPHA], p[P_SALPHA], ax, ay, az)
+    out3[0] = ax
+    out3[1] = ay
+    out3[2] = az
+
+
+@numba.njit(**_NJ)
+def mass_matrix_kernel(p, q, out33, ws):
+    """Joint-space inertia matrix (with rotor inertia).
+
+    Parameters
+    ----------
+    p : ndarray (P_SIZE,)
+        Packed parameters.
+    q : ndarray (3,)
+        Joint angles, rad.
+    out33 : ndarray (3, 3)
+        Output ``M(q)``, kg m^2.
+    ws : ndarray (WS_SIZE,)
+        Scratch.
+    """
+    _trig_basis(p, q, ws)
+    m11, m12, m13, m22, m23, m33 = _msym(p, P_MC, ws)
+    out33[0, 0] = m11
+    out33[0, 1] = m12
+    out33[0, 2] = m13
+    out33[1, 0] = m12
+    out33[1, 1] = m22
+    out33[1, 2] = m23
+    out33[2, 0] = m13
+    out33[2, 1] = m23
+    out33[2, 2] = m33
+
+
+@numba.njit(**_NJ)
+def coriolis_kernel(p, q, qd, out3, ws):
+    """Coriolis/centripetal torque ``C(q, qd) qd``.
+
+    Parameters
+    ----------
+    p : ndarray (P_SIZE,)
+        Packed parameters.
+    q, qd : ndarray (3,)
+        Joint angles (rad) and rates (rad/s).
+    out3 : ndarray (3,)
+        Output, N m.
+    ws : ndarray (WS_SIZE,)
+        Scratch.
+    """
+    _trig_basis(p, q, ws)
+    t0, t1, t2 = _cqd(p, qd, ws)
+    out3[0] = t0
+    out3[1] = t1
+    out3[2] = t2
+
+
+@numba.njit(**_NJ)
+def gravity_kernel(p, q, out3, ws):
+    """Torque needed to hold the arm against gravity (``gravload`` sign).
+
+    Parameters
+    ----------
+    p : ndarray (P_SIZE,)
+        Packed parameters.
+    q : ndarray (3,)
+        Joint angles, rad.
+    out3 : ndarray (3,)
+        Output, N m.
+    ws : ndarray (WS_SIZE,)
+        Scratch.
+    """
+    _trig_basis(p, q, ws)
+    t0, t1, t2 = _grav(p, ws)
+    out3[0] = t0
+    out3[1] = t1
+    out3[2] = t2
+
+
+@numba.njit(**_NJ)
+def friction_kernel(p, qd, out3):
+    """Joint friction torque (add it to the motor torque).
+
+    Parameters
+    ----------
+    p : ndarray (P_SIZE,)
+        Packed parameters.
+    qd : ndarray (3,)
+        Joint rates, rad/s.
+    out3 : ndarray (3,)
+        Output, N m (negative for qd > 0).
+    """
+    out3[0] = _friction_j(p, qd, 0)
+    out3[1] = _friction_j(p, qd, 1)
+    out3[2] = _friction_j(p, qd, 2)
+
+
+@numba.njit(**_NJ)
+def forward_dynamics_kernel(p, q, qd, tau, f_tip, qdd_out, ws):
+    """Joint accelerations from ``M qdd + C qd + g = tau + tau_f + J^T f``.
+
+    Parameters
+    ----------
+    p : ndarray (P_SIZE,)
+        Packed parameters.
+    q, qd : ndarray (3,)
+        Joint angles (rad) and rates (rad/s).
+    tau : ndarray (3,)
+        Motor torques (joint side), N m.
+    f_tip : ndarray (3,)
+        Force applied on the tip by the environment, base frame, N.
+    qdd_out : ndarray (3,)
+        Output, rad/s^2.
+    ws : ndarray (WS_SIZE,)
+        Scratch.
+    """
+    _trig_basis(p, q, ws)
+    c0, c1, c2 = _cqd(p, qd, ws)
+    g0, g1, g2 = _grav(p, ws)
+    j0, j1, j2 = _jt_f(p, ws, f_tip[0], f_tip[1], f_tip[2])
+    r0 = tau[0] + _friction_j(p, qd, 0) + j0 - c0 - g0
+    r1 = tau[1] + _friction_j(p, qd, 1) + j1 - c1 - g1
+    r2 = tau[2] + _friction_j(p, qd, 2) + j2 - c2 - g2
+    m11, m12, m13, m22, m23, m33 = _msym(p, P_MC, ws)
+    # M^{-1} r by the adjugate (one division; M is SPD and well conditioned,
+    # cond(M) ~ 10, so this is as accurate as a factorisation here)
+    a11 = m22 * m33 - m23 * m23
+    a12 = m13 * m23 - m12 * m33
+    a13 = m12 * m23 - m13 * m22
+    a22 = m11 * m33 - m13 * m13
+    a23 = m12 * m13 - m11 * m23
+    a33 = m11 * m22 - m12 * m12
+    inv = 1.0 / (m11 * a11 + m12 * a12 + m13 * a13)
+    qdd_out[0] = (a11 * r0 + a12 * r1 + a13 * r2) * inv
+    qdd_out[1] = (a12 * r0 + a22 * r1 + a23 * r2) * inv
+    qdd_out[2] = (a13 * r0 + a23 * r1 + a33 * r2) * inv
