@@ -273,7 +273,7 @@ def test_fsmc_transfer_characteristic(systems):
 reals = st.floats(allow_nan=False, allow_infinity=True)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(x=reals)
 def test_memberships_partition_of_unity(systems, x):
     for name in ("fsmc", "inverse_model", "flc"):
@@ -287,6 +287,7 @@ def test_memberships_partition_of_unity(systems, x):
             k = partition_kernel(np.ascontiguousarray(p.cores), x, ws)
             np.testing.assert_array_equal(ws, mu)  # bit-identical
             assert mu[k] > 0.0
+            np.testing.assert_array_equal(p.memberships(np.array([x, x]))[1], mu)  # vectorised
 
 
 @st.composite

@@ -164,6 +164,8 @@ class Trapezoid:
         """
         xa = np.asarray(x, dtype=float)
         a, b, c, d = float(self.a), float(self.b), float(self.c), float(self.d)
+        if xa.ndim == 0:
+            return self._scalar(float(xa), a, b, c, d)
         mu = np.zeros_like(xa)
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             mu = np.where((xa >= b) & (xa <= c), 1.0, mu)
@@ -175,8 +177,22 @@ class Trapezoid:
                 mu = np.where(xa > c, 1.0, mu)
             else:
                 mu = np.where((xa > c) & (xa <= d), (d - xa) / (d - c), mu)
-        mu = np.where(np.isnan(xa), np.nan, mu)
-        return float(mu) if mu.ndim == 0 else mu
+        return np.where(np.isnan(xa), np.nan, mu)
+
+    @staticmethod
+    def _scalar(x: float, a: float, b: float, c: float, d: float) -> float:
+        """Scalar membership, same arithmetic as the vectorised branch."""
+        if math.isnan(x):
+            return math.nan
+        if b <= x <= c:
+            return 1.0
+        if x < b:
+            if a == -math.inf:
+                return 1.0
+            return (x - a) / (b - a) if x >= a else 0.0
+        if d == math.inf:
+            return 1.0
+        return (d - x) / (d - c) if x <= d else 0.0
 
 
 class Partition:
@@ -246,6 +262,7 @@ class Partition:
         self.labels: tuple[str, ...] = labels
         self.cores: np.ndarray = arr
         self.name: str = str(name)
+        self._terms = self._make_terms()
 
     @classmethod
     def from_centres(
@@ -311,13 +328,16 @@ class Partition:
             ``Trapezoid(b_{i-1}, a_i, b_i, a_{i+1}, label_i)`` with
             ``-inf``/``+inf`` outer vertices for the two shoulders.
         """
+        return list(self._terms)
+
+    def _make_terms(self) -> tuple[Trapezoid, ...]:
         n = len(self.labels)
         out = []
         for i, lab in enumerate(self.labels):
             a = -math.inf if i == 0 else float(self.cores[i - 1, 1])
             d = math.inf if i == n - 1 else float(self.cores[i + 1, 0])
             out.append(Trapezoid(a, float(self.cores[i, 0]), float(self.cores[i, 1]), d, lab))
-        return out
+        return tuple(out)
 
     def memberships(self, x: Any) -> np.ndarray:
         """Membership degree of every label at normalised input ``x``.
@@ -333,7 +353,10 @@ class Partition:
             Degrees in ``[0, 1]`` summing to one (``nan`` for ``nan`` input).
         """
         xc = np.clip(np.asarray(x, dtype=float), -1.0, 1.0)
-        return np.stack([np.asarray(t.membership(xc)) for t in self.terms()], axis=-1)
+        if xc.ndim == 0:
+            xf = float(xc)
+            return np.array([t.membership(xf) for t in self._terms])
+        return np.stack([t.membership(xc) for t in self._terms], axis=-1)
 
     def __str__(self) -> str:
         rows = []
@@ -661,7 +684,9 @@ class TakagiSugeno:
         """Numeric consequent array (read-only view), partitions' label order.
 
         Assign a new array of the same shape to change the consequents (e.g.
-        after a learning step): ``ts.centres = new``.
+        after a learning step): ``ts.centres = new``. After an assignment
+        ``output_singletons`` is set to ``None`` (the label -> value mapping
+        no longer describes the consequents); ``rule_labels`` are kept.
         """
         v = self._centres.view()
         v.setflags(write=False)
@@ -675,6 +700,7 @@ class TakagiSugeno:
         if not np.all(np.isfinite(arr)):
             raise ValueError("centres: consequents must be finite")
         self._centres = np.ascontiguousarray(arr)
+        self.output_singletons = None
 
     # -- readable inference ----------------------------------------------
     def _normalised(self, x1: Any, x2: Any) -> list[np.ndarray]:
@@ -818,8 +844,11 @@ class TakagiSugeno:
         lines.append("Antecedents:")
         lines.extend(str(p) for p in self.inputs)
         if self.table is not None:
-            lines.append(f"Rules (rows {names[0]}" + (f", columns {names[1]}):" if self.n_inputs == 2 else "):"))
-            lines.append(self.table.format(names[0], names[1] if self.n_inputs == 2 else "", self.output_name))
+            cols = f", columns {names[1]}" if self.n_inputs == 2 else ""
+            lines.append(f"Rules (rows {names[0]}{cols}):")
+            lines.append(
+                self.table.format(names[0], names[1] if self.n_inputs == 2 else "", self.output_name)
+            )
         lines.append("Consequent singletons:")
         if self.output_singletons is not None and not self.adaptive:
             lines.append("  " + ", ".join(f"{k} = {v:.6g}" for k, v in self.output_singletons.items()))

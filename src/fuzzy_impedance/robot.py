@@ -27,9 +27,13 @@ against gravity (the toolbox's ``gravload``), ``tau_f`` the joint friction
 motor torque), and ``f_tip`` the force applied *on* the tip (wrist centre) by
 the environment, in the base frame.
 
-The bias ``C qd + g`` is computed by a recursive Newton-Euler pass in link
-frames, ``M`` by the composite-rigid-body algorithm in link frames, and the
-3x3 system is solved by a closed-form LDL^T factorisation.
+The kernels use an exact closed form (see "Closed form" below): ``M`` is a
+trigonometric polynomial in (theta_2, theta_3) whose coefficients (lumped
+inertial parameters) are identified once, when the parameters are packed,
+from a direct Jacobian-based evaluation; ``C qd`` follows from the
+derivatives of ``M`` (Christoffel identity), gravity from a trigonometric
+polynomial for the arm's first moment, and the 3x3 system is solved with the
+adjugate.  All kernels agree with the toolbox to ~1e-14 relative.
 """
 
 from __future__ import annotations
@@ -167,8 +171,8 @@ P_GRAVITY = 70  # (3,) gravity vector, base frame, m/s^2
 # Closed-form dynamics coefficients (see "Closed form" below):
 P_MC = 73  # (3, MC_SET_SIZE) trig-polynomial coefficients of M, dM/dth2,
 #            dM/dth3 (kg m^2), entries M11 M12 M13 M22 M23 M33
-P_GC = P_MC + 3 * 32  # (5, 3) first-moment coefficients (kg m), see below
-P_SIZE = P_GC + 15
+P_GC = 169  # (5, 3) first-moment coefficients A0..A4 (kg m), see below
+P_SIZE = 184
 
 # Closed form
 # -----------
@@ -195,6 +199,7 @@ N_BASIS = 13
 MC_ENTRY_LEN = (13, 7, 5, 3, 3, 1)
 MC_ENTRY_OFF = (0, 13, 20, 25, 28, 31)
 MC_SET_SIZE = 32
+assert P_GC == P_MC + 3 * MC_SET_SIZE and P_SIZE == P_GC + 15
 
 # Scratch layout (``ws``, length WS_SIZE).
 W_COS = 0  # (3,) cos(theta_i)
@@ -202,10 +207,13 @@ W_SIN = 3  # (3,) sin(theta_i)
 W_PHI = 6  # (N_BASIS,) closed-form basis functions
 WS_SIZE = W_PHI + N_BASIS
 
-_NJ = dict(cache=True, fastmath=False, nogil=True)
+_NJ = dict(cache=True, fastmath=False, nogil=True, error_model="numpy")
 # Helpers are inlined at numba-IR level: besides removing call overhead this
 # lets numba drop the reference-count updates of the array arguments.
-_NJI = dict(cache=True, fastmath=False, nogil=True, inline="always")
+_NJI = dict(cache=True, fastmath=False, nogil=True, error_model="numpy",
+            inline="always")
+# Scalar-only helpers are left to LLVM's inliner (faster compilation).
+_NJS = _NJ
 
 
 def _skew_sq(v: np.ndarray) -> np.ndarray:
@@ -865,13 +873,15 @@ def _closed_form_coefficients(a, d, alpha, mass, com, inertia, armature):
 # ---------------------------------------------------------------------------
 # sin/cos: Cody-Waite reduction by pi/2 (fdlibm's 33+33+53-bit split of
 # pi/2) and the fdlibm/FreeBSD minimax kernels on [-pi/4, pi/4]; within
-# 1 ulp of libm for |x| < 1e6 (joint angles are far smaller), NaN in, NaN
-# out (verified against libm in the tests).  Branch-free (the quadrant is applied by exact 0/1 and +-1 weights),
-# which is about twice as fast as two libm calls and, unlike a branchy
-# version, lets numba prune all reference counting in the inlined kernels.
+# 1 ulp of libm for |x| <= 100 (joint angles), 2 ulp up to |x| = 1e6, NaN in
+# NaN out (checked in the tests).  Branch-free (the quadrant is applied by
+# exact 0/1 and +-1 weights): about twice as fast as two libm calls and,
+# unlike a branchy version, lets numba prune all reference counting in the
+# inlined kernels.
 _INVPIO2 = 6.36619772367581382433e-01  # 2/pi
 _PIO2_1 = 1.57079632673412561417e+00  # first 33 bits of pi/2
-_PIO2_1T = 6.07710050650619224932e-11  # pi/2 - _PIO2_1
+_PIO2_2 = 6.07710050630396597660e-11  # next 33 bits
+_PIO2_2T = 2.02226624879595063154e-21  # pi/2 - _PIO2_1 - _PIO2_2
 _RND = 6755399441055744.0  # 1.5 * 2^52: (t + _RND) - _RND rounds t
 _S1 = -1.66666666666666324348e-01
 _S2 = 8.33333333332248946124e-03
@@ -887,11 +897,12 @@ _C5 = 2.08757232129817482790e-09
 _C6 = -1.13596475577881948265e-11
 
 
-@numba.njit(**_NJI)
+@numba.njit(**_NJS)
 def _sincos(x):
-    """``(sin(x), cos(x))``, 1 ulp for |x| < 1e6."""
+    """``(sin(x), cos(x))``: 1 ulp for |x| <= 100, 2 ulp for |x| < 1e6."""
     k = (x * _INVPIO2 + _RND) - _RND  # nearest integer to x / (pi/2)
-    r = (x - k * _PIO2_1) - k * _PIO2_1T  # |r| <= pi/4
+    # k * _PIO2_1 and k * _PIO2_2 are exact for |k| < 2^20
+    r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_2T  # |r| <= pi/4
     z = r * r
     z2 = z * z
     z4 = z2 * z2
@@ -917,14 +928,14 @@ def sincos_kernel(x, out2):
     out2[1] = c
 
 
-@numba.njit(**_NJI)
+@numba.njit(**_NJS)
 def _rot(c, s, ca, sa, vx, vy, vz):
     """``Rz(theta) Rx(alpha) v``: frame i components -> frame i-1."""
     w = ca * vy - sa * vz
     return c * vx - s * w, s * vx + c * w, sa * vy + ca * vz
 
 
-@numba.njit(**_NJI)
+@numba.njit(**_NJS)
 def _rot_t(c, s, ca, sa, vx, vy, vz):
     """``(Rz(theta) Rx(alpha))^T v``: frame i-1 components -> frame i."""
     ux = c * vx + s * vy
@@ -942,17 +953,24 @@ def _trig6(p, q):
 
 @numba.njit(**_NJI)
 def _trig_basis(p, q, ws):
-    """Store cos/sin of theta and the closed-form basis into ``ws``."""
+    """cos/sin of theta and the closed-form basis.
+
+    Returns ``(trig, phi)``: ``trig = (c1, s1, c2, s2, c3, s3)`` (joints
+    1-3) and ``phi`` the N_BASIS basis values; both are also stored into
+    ``ws`` (``W_COS``, ``W_SIN``, ``W_PHI``).
+    """
     c0, s0, c1, s1, c2, s2 = _trig6(p, q)
+    # joint numbering of the basis: "c2" = cos(theta_2) is c1 here, etc.
+    c23 = c1 * c2 - s1 * s2
+    s23 = s1 * c2 + c1 * s2
+    phi = (1.0, c2, s2, c23, s23, c1, s1, c1 * c1, c1 * s1, c23 * c23,
+           c23 * s23, c1 * c23 - s1 * s23, s1 * c23 + c1 * s23)
     ws[W_COS] = c0
     ws[W_COS + 1] = c1
     ws[W_COS + 2] = c2
     ws[W_SIN] = s0
     ws[W_SIN + 1] = s1
     ws[W_SIN + 2] = s2
-    # joint numbering of the basis: c2 = cos(theta_2) is c1 here, etc.
-    c23 = c1 * c2 - s1 * s2
-    s23 = s1 * c2 + c1 * s2
     ws[W_PHI] = 1.0
     ws[W_PHI + 1] = c2
     ws[W_PHI + 2] = s2
@@ -960,40 +978,66 @@ def _trig_basis(p, q, ws):
     ws[W_PHI + 4] = s23
     ws[W_PHI + 5] = c1
     ws[W_PHI + 6] = s1
-    ws[W_PHI + 7] = c1 * c1
-    ws[W_PHI + 8] = c1 * s1
-    ws[W_PHI + 9] = c23 * c23
-    ws[W_PHI + 10] = c23 * s23
-    ws[W_PHI + 11] = c1 * c23 - s1 * s23
-    ws[W_PHI + 12] = s1 * c23 + c1 * s23
+    ws[W_PHI + 7] = phi[7]
+    ws[W_PHI + 8] = phi[8]
+    ws[W_PHI + 9] = phi[9]
+    ws[W_PHI + 10] = phi[10]
+    ws[W_PHI + 11] = phi[11]
+    ws[W_PHI + 12] = phi[12]
+    return (c0, s0, c1, s1, c2, s2), phi
+
+
+# Trig polynomials over the first 3, 5, 7 or 13 basis functions, written
+# out with literal tuple indices so that the basis stays in registers; two
+# partial sums (even / odd terms) halve the dependency chains.
+@numba.njit(**_NJI)
+def _poly3(p, o, f):
+    return (p[o] + p[o + 2] * f[2]) + p[o + 1] * f[1]
 
 
 @numba.njit(**_NJI)
-def _poly(p, off, n, ws):
-    """``sum_k p[off + k] phi_k`` over the first n basis functions."""
-    # two partial sums (even / odd k) halve the dependency chain
-    acc0 = p[off]
-    acc1 = 0.0
-    for k in range(1, n, 2):
-        acc1 += p[off + k] * ws[W_PHI + k]
-    for k in range(2, n, 2):
-        acc0 += p[off + k] * ws[W_PHI + k]
-    return acc0 + acc1
+def _poly5(p, o, f):
+    return (p[o] + p[o + 2] * f[2] + p[o + 4] * f[4]) \
+        + (p[o + 1] * f[1] + p[o + 3] * f[3])
 
 
 @numba.njit(**_NJI)
-def _msym(p, base, ws):
-    """Upper triangle (11, 12, 13, 22, 23, 33) of coefficient set ``base``."""
-    return (_poly(p, base, 13, ws), _poly(p, base + 13, 7, ws),
-            _poly(p, base + 20, 5, ws), _poly(p, base + 25, 3, ws),
-            _poly(p, base + 28, 3, ws), p[base + 31])
+def _poly7(p, o, f):
+    return (p[o] + p[o + 2] * f[2] + p[o + 4] * f[4] + p[o + 6] * f[6]) \
+        + (p[o + 1] * f[1] + p[o + 3] * f[3] + p[o + 5] * f[5])
 
 
 @numba.njit(**_NJI)
-def _cqd(p, qd, ws):
-    """``C(q, qd) qd`` from the closed form (needs ``_trig_basis``)."""
-    a11, a12, a13, a22, a23, a33 = _msym(p, P_MC + MC_SET_SIZE, ws)
-    b11, b12, b13, b22, b23, b33 = _msym(p, P_MC + 2 * MC_SET_SIZE, ws)
+def _poly13(p, o, f):
+    return (p[o] + p[o + 2] * f[2] + p[o + 4] * f[4] + p[o + 6] * f[6]
+            + p[o + 8] * f[8] + p[o + 10] * f[10] + p[o + 12] * f[12]) \
+        + (p[o + 1] * f[1] + p[o + 3] * f[3] + p[o + 5] * f[5]
+           + p[o + 7] * f[7] + p[o + 9] * f[9] + p[o + 11] * f[11])
+
+
+@numba.njit(**_NJI)
+def _mass6(p, phi):
+    """Upper triangle (11, 12, 13, 22, 23, 33) of M."""
+    return (_poly13(p, P_MC, phi), _poly7(p, P_MC + 13, phi),
+            _poly5(p, P_MC + 20, phi), _poly3(p, P_MC + 25, phi),
+            _poly3(p, P_MC + 28, phi), p[P_MC + 31])
+
+
+@numba.njit(**_NJI)
+def _cqd(p, qd, phi):
+    """``C(q, qd) qd`` from the closed form."""
+    # dM/dth2: M22, M23, M33 do not depend on theta_2 (basis prefix phi_0..2)
+    b2 = P_MC + MC_SET_SIZE
+    a11 = _poly13(p, b2, phi)
+    a12 = _poly7(p, b2 + 13, phi)
+    a13 = _poly5(p, b2 + 20, phi)
+    # dM/dth3: M33 is constant
+    b3 = P_MC + 2 * MC_SET_SIZE
+    b11 = _poly13(p, b3, phi)
+    b12 = _poly7(p, b3 + 13, phi)
+    b13 = _poly5(p, b3 + 20, phi)
+    b22 = _poly3(p, b3 + 25, phi)
+    b23 = _poly3(p, b3 + 28, phi)
     v1 = qd[0]
     v2 = qd[1]
     v3 = qd[2]
@@ -1001,33 +1045,28 @@ def _cqd(p, qd, ws):
     d11 = a11 * v2 + b11 * v3
     d12 = a12 * v2 + b12 * v3
     d13 = a13 * v2 + b13 * v3
-    d22 = a22 * v2 + b22 * v3
-    d23 = a23 * v2 + b23 * v3
-    d33 = a33 * v2 + b33 * v3
+    d22 = b22 * v3
+    d23 = b23 * v3
     # 1/2 qd^T (dM/dth) qd
-    v12 = v1 * v2
-    v13 = v1 * v3
-    v23 = v2 * v3
-    k2 = 0.5 * (a11 * v1 * v1 + a22 * v2 * v2 + a33 * v3 * v3) \
-        + (a12 * v12 + a13 * v13 + a23 * v23)
-    k3 = 0.5 * (b11 * v1 * v1 + b22 * v2 * v2 + b33 * v3 * v3) \
-        + (b12 * v12 + b13 * v13 + b23 * v23)
+    k2 = v1 * (0.5 * a11 * v1 + a12 * v2 + a13 * v3)
+    k3 = v1 * (0.5 * b11 * v1 + b12 * v2 + b13 * v3) \
+        + v2 * (0.5 * b22 * v2 + b23 * v3)
     return (d11 * v1 + d12 * v2 + d13 * v3,
             d12 * v1 + d22 * v2 + d23 * v3 - k2,
-            d13 * v1 + d23 * v2 + d33 * v3 - k3)
+            d13 * v1 + d23 * v2 - k3)
 
 
 @numba.njit(**_NJI)
-def _grav(p, ws):
-    """Gravity holding torque from the closed form (needs ``_trig_basis``)."""
+def _grav(p, trig, phi):
+    """Gravity holding torque from the closed form."""
     ca = p[P_CALPHA]
     sa = p[P_SALPHA]
-    gx, gy, gz = _rot_t(ws[W_COS], ws[W_SIN], ca, sa, p[P_GRAVITY],
+    gx, gy, gz = _rot_t(trig[0], trig[1], ca, sa, p[P_GRAVITY],
                         p[P_GRAVITY + 1], p[P_GRAVITY + 2])
-    c2 = ws[W_PHI + 5]
-    s2 = ws[W_PHI + 6]
-    c23 = ws[W_PHI + 3]
-    s23 = ws[W_PHI + 4]
+    c2 = phi[5]
+    s2 = phi[6]
+    c23 = phi[3]
+    s23 = phi[4]
     k = P_GC
     # F, dF/dth2, dF/dth3 (frame 1), component by component
     fx = p[k] + p[k + 3] * c2 + p[k + 6] * s2 + p[k + 9] * c23 + p[k + 12] * s23
@@ -1068,14 +1107,9 @@ def _tip_vectors(p, c0, s0, c1, s1, c2, s2):
 
 
 @numba.njit(**_NJI)
-def _jt_f(p, ws, fx, fy, fz):
-    """``J(q)^T f`` for a base-frame tip force (needs ``_trig_basis``)."""
-    c0 = ws[W_COS]
-    c1 = ws[W_COS + 1]
-    c2 = ws[W_COS + 2]
-    s0 = ws[W_SIN]
-    s1 = ws[W_SIN + 1]
-    s2 = ws[W_SIN + 2]
+def _jt_f(p, trig, fx, fy, fz):
+    """``J(q)^T f`` for a base-frame tip force."""
+    c0, s0, c1, s1, c2, s2 = trig
     x0, y0, z0, x1, y1, z1, x2, y2, z2 = _tip_vectors(p, c0, s0, c1, s1,
                                                       c2, s2)
     # tau_j = z_{j-1} . ((p - o_{j-1}) x f), in frame j-1
@@ -1087,7 +1121,7 @@ def _jt_f(p, ws, fx, fy, fz):
     return t0, t1, t2
 
 
-@numba.njit(**_NJI)
+@numba.njit(**_NJS)
 def _friction(visc, cpos, cneg, vc, v):
     """Joint friction for one joint (scalars: joint-side coefficients)."""
     if vc > 0.0:
@@ -1242,8 +1276,8 @@ def mass_matrix_kernel(p, q, out33, ws):
     ws : ndarray (WS_SIZE,)
         Scratch.
     """
-    _trig_basis(p, q, ws)
-    m11, m12, m13, m22, m23, m33 = _msym(p, P_MC, ws)
+    trig, phi = _trig_basis(p, q, ws)
+    m11, m12, m13, m22, m23, m33 = _mass6(p, phi)
     out33[0, 0] = m11
     out33[0, 1] = m12
     out33[0, 2] = m13
@@ -1270,8 +1304,8 @@ def coriolis_kernel(p, q, qd, out3, ws):
     ws : ndarray (WS_SIZE,)
         Scratch.
     """
-    _trig_basis(p, q, ws)
-    t0, t1, t2 = _cqd(p, qd, ws)
+    trig, phi = _trig_basis(p, q, ws)
+    t0, t1, t2 = _cqd(p, qd, phi)
     out3[0] = t0
     out3[1] = t1
     out3[2] = t2
@@ -1292,8 +1326,8 @@ def gravity_kernel(p, q, out3, ws):
     ws : ndarray (WS_SIZE,)
         Scratch.
     """
-    _trig_basis(p, q, ws)
-    t0, t1, t2 = _grav(p, ws)
+    trig, phi = _trig_basis(p, q, ws)
+    t0, t1, t2 = _grav(p, trig, phi)
     out3[0] = t0
     out3[1] = t1
     out3[2] = t2
@@ -1336,14 +1370,18 @@ def forward_dynamics_kernel(p, q, qd, tau, f_tip, qdd_out, ws):
     ws : ndarray (WS_SIZE,)
         Scratch.
     """
-    _trig_basis(p, q, ws)
-    c0, c1, c2 = _cqd(p, qd, ws)
-    g0, g1, g2 = _grav(p, ws)
-    j0, j1, j2 = _jt_f(p, ws, f_tip[0], f_tip[1], f_tip[2])
-    r0 = tau[0] + _friction_j(p, qd, 0) + j0 - c0 - g0
-    r1 = tau[1] + _friction_j(p, qd, 1) + j1 - c1 - g1
-    r2 = tau[2] + _friction_j(p, qd, 2) + j2 - c2 - g2
-    m11, m12, m13, m22, m23, m33 = _msym(p, P_MC, ws)
+    # friction first: its branches then carry few live values
+    u0 = tau[0] + _friction_j(p, qd, 0)
+    u1 = tau[1] + _friction_j(p, qd, 1)
+    u2 = tau[2] + _friction_j(p, qd, 2)
+    trig, phi = _trig_basis(p, q, ws)
+    c0, c1, c2 = _cqd(p, qd, phi)
+    g0, g1, g2 = _grav(p, trig, phi)
+    j0, j1, j2 = _jt_f(p, trig, f_tip[0], f_tip[1], f_tip[2])
+    r0 = u0 + j0 - c0 - g0
+    r1 = u1 + j1 - c1 - g1
+    r2 = u2 + j2 - c2 - g2
+    m11, m12, m13, m22, m23, m33 = _mass6(p, phi)
     # M^{-1} r by the adjugate (one division; M is SPD and well conditioned,
     # cond(M) ~ 10, so this is as accurate as a factorisation here)
     a11 = m22 * m33 - m23 * m23

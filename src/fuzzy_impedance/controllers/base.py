@@ -82,7 +82,8 @@ S_KFZ = 16  # 3 robust term K_fz, N
 S_E = 19  # 3 task-frame position error x - x_r, m
 S_FN = 22  # measured normal force f_n, N
 S_FD = 23  # desired normal force f_d, N
-S_CENTRES = 24  # n_l1 * n_l2 FLC centres C_ij, then the same number of previous activations
+S_INT_DE = 24  # 3 integral of the velocity error, m (used along a re-sampled reference)
+S_CENTRES = 27  # n_l1 * n_l2 FLC centres C_ij, then the same number of previous activations
 
 # ---- workspace (ws) ------------------------------------------------------------------
 W_P, W_V, W_JDQ, W_G, W_X, W_XD, W_XR, W_XDR, W_XDDR = 0, 3, 6, 9, 12, 15, 18, 21, 24
@@ -231,9 +232,12 @@ def controller_step_kernel(cp, rp, fz, cs, ws, t, q, qd, f_meas, refs, tau_out):
     for i in range(3):
         cs[S_INT_F + i] += fe[i] * T
         cs[S_INT_E + i] += (x[i] - x_r[i]) * T
+        cs[S_INT_DE + i] += (xd[i] - xd_r[i]) * T
+    n_held = 1 if cp[C_FAC] > 0.0 else 0
     impedance_error_kernel(cp[C_MD:C_MD + 3], cp[C_BD:C_BD + 3], cp[C_KD:C_KD + 3], x, xd,
                            x_r, xd_r, xdd_r, fe, cs[S_INT_F:S_INT_F + 3],
-                           cs[S_INT_E:S_INT_E + 3], e, cs[S_S:S_S + 3], xdd_s)
+                           cs[S_INT_E:S_INT_E + 3], cs[S_INT_DE:S_INT_DE + 3], n_held, e,
+                           cs[S_S:S_S + 3], xdd_s)
     for i in range(3):
         cs[S_E + i] = e[i]
     kfz = cs[S_KFZ:S_KFZ + 3]

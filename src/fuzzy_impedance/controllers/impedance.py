@@ -14,7 +14,7 @@ import numba as nb
 
 
 @nb.njit(cache=True)
-def impedance_error_kernel(Md, Bd, Kd, x, xd, x_r, xd_r, xdd_r, f_e, int_f, int_e,
+def impedance_error_kernel(Md, Bd, Kd, x, xd, x_r, xd_r, xdd_r, f_e, int_f, int_e, int_de, n_held,
                            e_out, s_out, xdd_s_out):
     """Sliding variable (3) and reference acceleration (time derivative of 6).
 
@@ -29,6 +29,13 @@ def impedance_error_kernel(Md, Bd, Kd, x, xd, x_r, xd_r, xdd_r, f_e, int_f, int_
     impedance ``Md de' + Bd de + Kd e = -f_e`` (``sigma = 0`` of equation 2),
     and ``s`` stays constant: ``sigma = -Md ds/dt``.
 
+    The first ``n_held`` directions have a reference that is re-sampled every
+    period (the outer loop's ``x_c = x + u_FAC``, equation 12): there ``e``
+    jumps and is not the integral of ``de``, so equation (3) is used with
+    ``int(de)`` in place of ``e`` in its damping term. This keeps
+    ``ds/dt = -sigma / Md`` exactly; with ``e`` itself the sliding surface
+    would demand the undamped ``Md xdd = Kd u_FAC + Bd du_FAC/dt - f_e``.
+
     Parameters
     ----------
     Md, Bd, Kd : (3,) float64
@@ -39,16 +46,19 @@ def impedance_error_kernel(Md, Bd, Kd, x, xd, x_r, xd_r, xdd_r, f_e, int_f, int_
         Reference position, velocity, acceleration, task frame.
     f_e : (3,) float64
         Force exerted by the tip on the environment, task frame, N.
-    int_f, int_e : (3,) float64
-        Running integrals of ``f_e`` (N s) and ``e`` (m s).
+    int_f, int_e, int_de : (3,) float64
+        Running integrals of ``f_e`` (N s), ``e`` (m s) and ``de`` (m).
+    n_held : int
+        Number of leading directions with a re-sampled reference (0 or 1).
     e_out, s_out, xdd_s_out : (3,) float64
         Outputs: ``e`` (m), ``s`` (m/s), ``xdd_s`` (m/s^2).
     """
     for i in range(3):
         e = x[i] - x_r[i]
         de = xd[i] - xd_r[i]
+        e_damp = int_de[i] if i < n_held else e
         e_out[i] = e
-        s_out[i] = de + (Bd[i] * e + int_f[i] + Kd[i] * int_e[i]) / Md[i]
+        s_out[i] = de + (Bd[i] * e_damp + int_f[i] + Kd[i] * int_e[i]) / Md[i]
         xdd_s_out[i] = xdd_r[i] - (Bd[i] * de + Kd[i] * e + f_e[i]) / Md[i]
 
 

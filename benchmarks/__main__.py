@@ -1,0 +1,29 @@
+"""``python -m benchmarks [--quick] [--out PATH]``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _parser():
+    ap = argparse.ArgumentParser(prog="python -m benchmarks",
+                                 description="Speed benchmarks of fuzzy_impedance against "
+                                             "roboticstoolbox-python, pyfuzzylite and scikit-fuzzy.")
+    ap.add_argument("--quick", action="store_true",
+                    help="tiny sizes and few repeats (a smoke test, < 60 s)")
+    ap.add_argument("--out", default=None,
+                    help="where to write the JSON results (default: benchmarks/results.json "
+                         "when run from the project root, else ./bench-results.json)")
+    return ap
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    from .suite import main as suite_main
+
+    return suite_main(quick=args.quick, out=args.out)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,850 @@
+"""The benchmark suite: fuzzy_impedance side by side with the reference tools.
+
+``main(quick=False, out=None)`` measures, in one process,
+
+1. the closed loop (default scenario, 10 s at 1 kHz, ``fsmc+fac``): warm wall
+   time and real-time factor; cold start of ``fuzzy-impedance run`` in a fresh
+   subprocess with the numba cache present and (full mode) absent;
+2. the reference loop: the same 3-link PUMA stepped by roboticstoolbox-python
+   (RK4 on ``robot.accel``, constant torque, no controller, no contact: a lower
+   bound of its cost);
+3. one controller step called from Python (per-call p50/p99);
+4. one evaluation of the Table 2 inverse model: our ``ts2_kernel`` (numba loop
+   and Python call) vs pyfuzzylite ``engine.process()`` and scikit-fuzzy
+   ``ControlSystemSimulation.compute()``;
+5. one ``M, C qd, g, friction`` evaluation: our kernels vs rtb;
+6. scaling with the simulated duration and with the number of runs,
+
+prints one table and writes the figures with the machine information as JSON.
+Every figure is a median of repeated measurements; the repeat counts are in the
+JSON (``sizes``) and in the table notes. Returns 0 when the suite ran (failed
+speed targets are reported, not turned into an exit status).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+
+import numba as nb
+import numpy as np
+
+from fuzzy_impedance import fuzzy, scenario
+from fuzzy_impedance import robot as rb
+from fuzzy_impedance.simulate import L_FC, L_Q, L_QD, build, simulate
+from fuzzy_impedance.trajectory import references
+
+HERE = Path(__file__).resolve().parent
+
+FULL = dict(
+    closed_loop_repeats=10,
+    cold_repeats=3,
+    cold_no_cache=True,
+    reference_steps=10_000,       # steps actually run by rtb
+    reference_repeats=3,
+    controller_calls=100_000,
+    ts2_loop_calls=1_000_000,
+    ts2_python_calls=100_000,
+    fuzzylite_calls=10_000,
+    skfuzzy_calls=300,
+    dynamics_loop_calls=1_000_000,
+    dynamics_rtb_calls=2_000,
+    repeats=5,                    # micro-benchmark repeats (median)
+    peer_repeats=3,               # repeats of the slow peers (median)
+    durations_s=(1.0, 10.0, 100.0),
+    duration_repeats=3,
+    batches=(1, 10, 100),
+    batch_duration_s=10.0,
+)
+QUICK = dict(
+    closed_loop_repeats=3,
+    cold_repeats=1,
+    cold_no_cache=False,
+    reference_steps=200,
+    reference_repeats=1,
+    controller_calls=2_000,
+    ts2_loop_calls=100_000,
+    ts2_python_calls=5_000,
+    fuzzylite_calls=300,
+    skfuzzy_calls=20,
+    dynamics_loop_calls=100_000,
+    dynamics_rtb_calls=100,
+    repeats=3,
+    peer_repeats=1,
+    durations_s=(0.1, 1.0),
+    duration_repeats=1,
+    batches=(1, 3),
+    batch_duration_s=1.0,
+)
+REFERENCE_STEPS = 10_000  # the closed loop's step count the peer is compared at
+
+# targets
+T_WALL_S = 10e-3
+T_RTF = 1000.0
+T_COLD_S = 3.0
+T_REF_RATIO = 1000.0
+T_CTRL_P99_US = 10.0
+T_CTRL_BUDGET_US = 1000.0
+T_TS2_NS = 1000.0
+T_FL_RATIO = 100.0
+
+
+# ---------------------------------------------------------------------------------------
+# helpers
+# ---------------------------------------------------------------------------------------
+def _progress(msg):
+    print(f"[bench] {msg}", file=sys.stderr, flush=True)
+
+
+def _median(xs):
+    return float(statistics.median(xs))
+
+
+def _per_call(fn, n, repeats):
+    """Median over ``repeats`` of (wall of ``n`` calls of ``fn()``) / n, seconds."""
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        out.append((time.perf_counter() - t0) / n)
+    return _median(out)
+
+
+def _version(dist):
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def machine_info():
+    cpu = None
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        usable = os.cpu_count()
+    return {
+        "cpu_model": cpu or platform.processor() or platform.machine(),
+        "logical_cores": os.cpu_count(),
+        "usable_cores": usable,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": nb.__version__,
+        "roboticstoolbox-python": _version("roboticstoolbox-python"),
+        "spatialmath-python": _version("spatialmath-python"),
+        "pyfuzzylite": _version("pyfuzzylite"),
+        "scikit-fuzzy": _version("scikit-fuzzy"),
+        "fuzzy-impedance": _version("fuzzy-impedance"),
+        "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+def fmt_time(s):
+    if s is None or not math.isfinite(s):
+        return "n/a"
+    a = abs(s)
+    if a >= 1.0:
+        return f"{s:.3g} s"
+    if a >= 1e-3:
+        return f"{s * 1e3:.3g} ms"
+    if a >= 1e-6:
+        return f"{s * 1e6:.3g} us"
+    return f"{s * 1e9:.3g} ns"
+
+
+def fmt_value(v, unit):
+    if v is None:
+        return "-"
+    if unit == "s":
+        return fmt_time(v)
+    if unit == "x":
+        return f"{v:,.0f}x" if v >= 100 else f"{v:.3g}x"
+    return f"{v:.3g} {unit}"
+
+
+class Rows:
+    """The table: one row per compared figure."""
+
+    def __init__(self):
+        self.rows = []
+
+    def add(self, name, ours, unit="s", peer=None, peer_name=None, ratio=None, target=None,
+            passed=None, note=None):
+        self.rows.append({"name": name, "ours": ours, "unit": unit, "peer": peer,
+                          "peer_name": peer_name, "ratio": ratio, "target": target,
+                          "passed": passed, "note": note})
+
+    def render(self):
+        head = ["benchmark", "ours", "peer", "ratio", "target", "result"]
+        body = []
+        for r in self.rows:
+            peer = "-" if r["peer"] is None else f"{fmt_value(r['peer'], r['unit'])} ({r['peer_name']})"
+            ratio = "-" if r["ratio"] is None else fmt_value(r["ratio"], "x")
+            res = "-" if r["passed"] is None else ("PASS" if r["passed"] else "FAIL")
+            body.append([r["name"], fmt_value(r["ours"], r["unit"]), peer, ratio,
+                         r["target"] or "-", res])
+        widths = [max(len(x) for x in col) for col in zip(head, *body)]
+
+        def line(cells):
+            return "  ".join(c.ljust(w) if i in (0, 2, 4) else c.rjust(w)
+                             for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
+
+        return "\n".join([line(head), line(["-" * w for w in widths])] + [line(b) for b in body])
+
+
+# ---------------------------------------------------------------------------------------
+# peers
+# ---------------------------------------------------------------------------------------
+def rtb_puma3():
+    """3-link rtb.DHRobot: the first three links of Corke's Puma560, tool Tz(0.4318)."""
+    import copy
+
+    import roboticstoolbox as rtb
+    from spatialmath import SE3
+
+    p = rtb.models.DH.Puma560()
+    return rtb.DHRobot([copy.deepcopy(link) for link in p.links[:3]], tool=SE3.Tz(0.4318),
+                       name="puma560-3")
+
+
+def rtb_rk4(robot, q, qd, tau, h, n):
+    """``n`` fixed RK4 steps of ``robot.accel`` (4 calls a step) under constant ``tau``."""
+    q = np.array(q, float)
+    qd = np.array(qd, float)
+    for _ in range(n):
+        a1 = robot.accel(q, qd, tau)
+        q2, qd2 = q + 0.5 * h * qd, qd + 0.5 * h * a1
+        a2 = robot.accel(q2, qd2, tau)
+        q3, qd3 = q + 0.5 * h * qd2, qd + 0.5 * h * a2
+        a3 = robot.accel(q3, qd3, tau)
+        q4, qd4 = q + h * qd3, qd + h * a3
+        a4 = robot.accel(q4, qd4, tau)
+        q = q + h / 6.0 * (qd + 2.0 * qd2 + 2.0 * qd3 + qd4)
+        qd = qd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return q, qd
+
+
+def _fl_terms(fl, part):
+    terms = []
+    for t in part.terms():
+        if t.is_triangle:
+            terms.append(fl.Triangle(t.name, t.a, t.b, t.d))
+        else:
+            terms.append(fl.Trapezoid(t.name, t.a, t.b, t.c, t.d))
+    return terms
+
+
+def fuzzylite_engine(ts):
+    """pyfuzzylite engine of a two-input TS system on normalised inputs/outputs.
+
+    Same approach as the oracle of ``tests/test_fuzzy.py``: the partitions'
+    trapezoids, product (or min) conjunction, one rule per table cell with the
+    paper's consequent labels as constants, weighted-average defuzzifier.
+    """
+    import fuzzylite as fl
+
+    names = ["e", "de"]
+    ins = [fl.InputVariable(name=nm, minimum=-1.0, maximum=1.0, lock_range=True,
+                            terms=_fl_terms(fl, p)) for nm, p in zip(names, ts.inputs)]
+    out = fl.OutputVariable(name="u", minimum=-1.0, maximum=1.0, lock_range=False,
+                            aggregation=None, defuzzifier=fl.WeightedAverage(),
+                            terms=[fl.Constant(k, v) for k, v in ts.output_singletons.items()])
+    tnorm = fl.AlgebraicProduct() if ts.conjunction == "product" else fl.Minimum()
+    block = fl.RuleBlock(name="rules", conjunction=tnorm, activation=fl.General())
+    engine = fl.Engine(name=ts.name, input_variables=ins, output_variables=[out],
+                       rule_blocks=[block])
+    block.rules = [fl.Rule.create(f"if e is {rl} and de is {cl} then u is {lab}", engine)
+                   for _, _, rl, cl, lab in ts.table.cells()]
+    return engine
+
+
+def fuzzylite_eval(engine, ts, x1, x2):
+    e, de = engine.input_variables
+    e.value = min(1.0, max(-1.0, x1 / ts.input_scales[0]))
+    de.value = min(1.0, max(-1.0, x2 / ts.input_scales[1]))
+    engine.process()
+    return float(engine.output_variables[0].value) * ts.output_scale
+
+
+def skfuzzy_sim(ts, n_points=201):
+    """scikit-fuzzy (Mamdani, centroid) version of the same rule base.
+
+    The antecedents are the same trapezoids on ``linspace(-1, 1, n_points)``;
+    the consequent labels are triangles centred on the TS singletons with
+    half-width one label spacing. Approximate by construction (skfuzzy has no
+    zero-order Takagi-Sugeno): it is the API a user would otherwise pick.
+    """
+    import skfuzzy as fuzz
+    from skfuzzy import control as ctrl
+
+    u = np.linspace(-1.0, 1.0, n_points)
+    ants = []
+    for nm, part in zip(["e", "de"], ts.inputs):
+        a = ctrl.Antecedent(u, nm)
+        for t in part.terms():
+            pa, pb, pc, pd = (max(-1.0, min(1.0, v)) for v in (t.a, t.b, t.c, t.d))
+            a[t.name] = fuzz.trapmf(u, [pa, pb, pc, pd])
+        ants.append(a)
+    cons = ctrl.Consequent(u, "u", defuzzify_method="centroid")
+    vals = sorted(ts.output_singletons.values())
+    w = min(np.diff(vals)) if len(vals) > 1 else 1.0
+    for k, v in ts.output_singletons.items():
+        cons[k] = fuzz.trimf(u, [v - w, v, v + w])
+    rules = [ctrl.Rule(ants[0][rl] & ants[1][cl], cons[lab]) for _, _, rl, cl, lab in ts.table.cells()]
+    system = ctrl.ControlSystem(rules)
+    return ctrl.ControlSystemSimulation(system, cache=False)
+
+
+def skfuzzy_eval(sim, ts, x1, x2):
+    sim.input["e"] = min(1.0, max(-1.0, x1 / ts.input_scales[0]))
+    sim.input["de"] = min(1.0, max(-1.0, x2 / ts.input_scales[1]))
+    sim.compute()
+    return float(sim.output["u"]) * ts.output_scale
+
+
+# ---------------------------------------------------------------------------------------
+# numba loops (not cached: they inline the package's kernels, and numba's cache would not
+# notice an edit of those)
+# ---------------------------------------------------------------------------------------
+@nb.njit(cache=False)
+def _ts2_loop(c1, c2, cen, s1, s2, so, cm, xs1, xs2, act, mu1, mu2, n):
+    acc = 0.0
+    m = xs1.shape[0]
+    for k in range(n):
+        i = k % m
+        acc += fuzzy.ts2_kernel(c1, c2, cen, s1, s2, so, cm, xs1[i], xs2[i], act, mu1, mu2)
+    return acc
+
+
+@nb.njit(cache=False)
+def _dyn_loop(p, qs, qds, M, c, g, f, ws, n):
+    acc = 0.0
+    m = qs.shape[0]
+    for k in range(n):
+        i = k % m
+        q = qs[i]
+        qd = qds[i]
+        rb.mass_matrix_kernel(p, q, M, ws)
+        rb.coriolis_kernel(p, q, qd, c, ws)
+        rb.gravity_kernel(p, q, g, ws)
+        rb.friction_kernel(p, qd, f)
+        acc += M[0, 0] + M[1, 2] + c[0] + g[1] + f[2]
+    return acc
+
+
+@nb.njit(cache=False)
+def _fd_loop(p, qs, qds, tau, f_tip, qdd, ws, n):
+    acc = 0.0
+    m = qs.shape[0]
+    for k in range(n):
+        i = k % m
+        rb.forward_dynamics_kernel(p, qs[i], qds[i], tau, f_tip, qdd, ws)
+        acc += qdd[0] + qdd[2]
+    return acc
+
+
+def _njit_per_call(loop, args, n, repeats):
+    loop(*args, 10)  # compile
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        acc = loop(*args, n)
+        out.append((time.perf_counter() - t0) / n)
+    if not math.isfinite(acc):
+        raise RuntimeError(f"{loop.__name__}: non-finite result")
+    return _median(out)
+
+
+# ---------------------------------------------------------------------------------------
+# the sections
+# ---------------------------------------------------------------------------------------
+def bench_closed_loop(sc, sz):
+    t0 = time.perf_counter()
+    first = simulate(sc)
+    first_call = time.perf_counter() - t0
+    walls, calls = [], []
+    for _ in range(sz["closed_loop_repeats"]):
+        t0 = time.perf_counter()
+        res = simulate(sc)
+        calls.append(time.perf_counter() - t0)
+        walls.append(res.wall_s)
+    if not np.all(np.isfinite(res.log)):
+        raise RuntimeError("closed loop: non-finite log")
+    wall = _median(walls)
+    duration = sc["duration_s"]
+    return {
+        "scenario": {"duration_s": duration, "control_rate_hz": sc["control_rate_hz"],
+                     "rk4_substeps": sc["rk4_substeps"], "controller": sc["controller.name"],
+                     "n_steps": sc.n_steps},
+        "repeats": sz["closed_loop_repeats"],
+        "first_call_in_process_s": first_call,
+        "first_call_loop_wall_s": first.wall_s,
+        "wall_s": wall,
+        "wall_s_min": min(walls),
+        "whole_call_s": _median(calls),
+        "per_step_s": wall / sc.n_steps,
+        "realtime_factor": duration / wall,
+    }
+
+
+def _cli_command():
+    exe = Path(sys.executable).parent / "fuzzy-impedance"
+    if exe.exists():
+        return [str(exe)]
+    return [sys.executable, "-m", "fuzzy_impedance.cli"]
+
+
+def _timed_subprocess(cmd, env, cwd):
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} exited {p.returncode}: {p.stderr.strip()[-500:]}")
+    return wall
+
+
+def bench_cold_start(sz):
+    cmd = _cli_command()
+    env = dict(os.environ)
+    env.pop("NUMBA_CACHE_DIR", None)
+    out = {"command": " ".join(cmd + ["run", "--out", "<tmpdir>"]), "repeats": sz["cold_repeats"]}
+    with tempfile.TemporaryDirectory(prefix="fi-bench-") as tmp:
+        tmp = Path(tmp)
+        k = [0]
+
+        def run(env_):
+            k[0] += 1
+            return _timed_subprocess(cmd + ["run", "--out", str(tmp / f"run{k[0]}")], env_, tmp)
+
+        out["warm_up_s"] = run(env)  # fills the numba cache if it is stale
+        out["with_cache_s"] = _median([run(env) for _ in range(sz["cold_repeats"])])
+        # floor: interpreter + imports of the modules `run` needs
+        imp = [sys.executable, "-c",
+               "import fuzzy_impedance.cli, fuzzy_impedance.simulate, fuzzy_impedance.metrics, "
+               "fuzzy_impedance.plots, matplotlib.pyplot"]
+        out["import_floor_s"] = _median([_timed_subprocess(imp, env, tmp)
+                                         for _ in range(sz["cold_repeats"])])
+        if sz["cold_no_cache"]:
+            with tempfile.TemporaryDirectory(prefix="fi-numba-cache-") as cache:
+                env2 = dict(env, NUMBA_CACHE_DIR=cache)
+                out["no_cache_s"] = run(env2)
+                out["no_cache_repeats"] = 1
+        else:
+            out["no_cache_s"] = None
+            out["no_cache_repeats"] = 0
+    return out
+
+
+def bench_reference_loop(sc, system, sz, our_wall):
+    robot = rtb_puma3()
+    q0 = np.array(system.q0, float)
+    qd0 = np.zeros(3)
+    tau = np.asarray(system.nominal.gravity(q0), float)  # roughly holds the arm
+    h = sc.control_period / sc["rk4_substeps"]
+    n = sz["reference_steps"]
+    rtb_rk4(robot, q0, qd0, tau, h, 5)  # warm-up
+    walls = []
+    for _ in range(sz["reference_repeats"]):
+        t0 = time.perf_counter()
+        q, qd = rtb_rk4(robot, q0, qd0, tau, h, n)
+        walls.append(time.perf_counter() - t0)
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        raise RuntimeError("reference loop: non-finite state")
+    steps_ref = sc.n_steps * sc["rk4_substeps"]
+    wall = _median(walls)
+    per_step = wall / n
+    peer = per_step * steps_ref
+    return {
+        "peer": "roboticstoolbox-python DHRobot.accel, RK4 (4 calls a step), constant tau",
+        "note": "the peer has no controller and no contact model: a lower bound of its cost",
+        "steps_run": n,
+        "steps_compared": steps_ref,
+        "extrapolated": n != steps_ref,
+        "repeats": sz["reference_repeats"],
+        "peer_wall_run_s": wall,
+        "peer_per_step_s": per_step,
+        "peer_accel_call_s": per_step / 4.0,
+        "peer_wall_s": peer,
+        "ours_wall_s": our_wall,
+        "ratio": peer / our_wall,
+    }
+
+
+def bench_controller_step(sc, sz):
+    system = build(sc)
+    res = simulate(sc, system=system)  # replay the closed loop's states
+    log = res.log
+    n_rows = log.shape[0]
+    T = sc.control_period
+    m = min(n_rows, sz["controller_calls"])
+    ts = [k * T for k in range(m)]
+    qs = [np.ascontiguousarray(log[k, L_Q:L_Q + 3]) for k in range(m)]
+    qds = [np.ascontiguousarray(log[k, L_QD:L_QD + 3]) for k in range(m)]
+    fs = [np.ascontiguousarray(-log[k, L_FC:L_FC + 3]) for k in range(m)]
+    refs = [references(system.path, system.force_times, system.force_values, t) for t in ts]
+    ctrl = system.controller
+    ctrl.reset()
+    step = ctrl.step
+    pc = time.perf_counter_ns
+    n = sz["controller_calls"]
+    samples = np.empty(n, dtype=np.int64)
+    for k in range(min(200, m)):  # warm-up
+        step(ts[k], qs[k], qds[k], fs[k], refs[k])
+    ctrl.reset()
+    for k in range(n):
+        i = k % m
+        if i == 0 and k:
+            ctrl.reset()
+        t, q, qd, f, r = ts[i], qs[i], qds[i], fs[i], refs[i]
+        t0 = pc()
+        step(t, q, qd, f, r)
+        samples[k] = pc() - t0
+    if not np.all(np.isfinite(ctrl.tau)):
+        raise RuntimeError("controller step: non-finite torque")
+    over = np.empty(1000, dtype=np.int64)
+    for k in range(over.size):
+        t0 = pc()
+        over[k] = pc() - t0
+    us = samples / 1e3
+    p50, p99 = np.percentile(us, [50, 99])
+    return {
+        "calls": n,
+        "states": f"replayed from a {sc['duration_s']} s closed-loop run ({m} distinct states)",
+        "p50_us": float(p50),
+        "p99_us": float(p99),
+        "mean_us": float(us.mean()),
+        "max_us": float(us.max()),
+        "timer_overhead_us": float(np.median(over) / 1e3),
+        "budget_us": sc.control_period * 1e6,
+        "p99_fraction_of_budget": float(p99 / (sc.control_period * 1e6)),
+    }
+
+
+def bench_fuzzy(sz):
+    inv = fuzzy.load_systems()["inverse_model"]
+    c = inv.compiled()
+    c1, c2 = c.cores
+    s1, s2 = c.input_scales
+    act, mu1, mu2 = c.workspace()
+    rng = np.random.default_rng(0)
+    n_in = 1000
+    xs1 = rng.uniform(-1.3, 1.3, n_in) * s1
+    xs2 = rng.uniform(-1.3, 1.3, n_in) * s2
+    args = (c1, c2, c.centres, s1, s2, c.output_scale, c.conj_min, xs1, xs2, act, mu1, mu2)
+    out = {"system": "inverse_model (Table 2, 7x7, product)", "inputs": f"{n_in} random points, "
+           "uniform in 1.3 x the input scales (some saturate)", "repeats": sz["repeats"]}
+    out["ours_numba_loop_s"] = _njit_per_call(_ts2_loop, args, sz["ts2_loop_calls"], sz["repeats"])
+    out["ours_numba_loop_calls"] = sz["ts2_loop_calls"]
+
+    k = [0]
+    kern = fuzzy.ts2_kernel
+    co, cm, cen = c.output_scale, c.conj_min, c.centres
+    xl1, xl2 = xs1.tolist(), xs2.tolist()
+
+    def ours_py():
+        i = k[0] = (k[0] + 1) % n_in
+        kern(c1, c2, cen, s1, s2, co, cm, xl1[i], xl2[i], act, mu1, mu2)
+
+    ours_py()
+    out["ours_python_call_s"] = _per_call(ours_py, sz["ts2_python_calls"], sz["repeats"])
+    out["ours_python_calls"] = sz["ts2_python_calls"]
+    ours_vals = np.array([kern(c1, c2, cen, s1, s2, co, cm, a, b, act, mu1, mu2)
+                          for a, b in zip(xl1, xl2)])
+
+    try:
+        engine = fuzzylite_engine(inv)
+    except ImportError as exc:
+        out["fuzzylite"] = f"skipped: {exc}"
+    else:
+        def fl_once():
+            i = k[0] = (k[0] + 1) % n_in
+            fuzzylite_eval(engine, inv, xl1[i], xl2[i])
+
+        fl_once()
+        out["fuzzylite_call_s"] = _per_call(fl_once, sz["fuzzylite_calls"], sz["peer_repeats"])
+        out["fuzzylite_calls"] = sz["fuzzylite_calls"]
+        m = 200
+        ref = np.array([fuzzylite_eval(engine, inv, a, b) for a, b in zip(xl1[:m], xl2[:m])])
+        out["fuzzylite_max_abs_diff"] = float(np.max(np.abs(ref - ours_vals[:m])))
+        out["ratio_fuzzylite_vs_numba"] = out["fuzzylite_call_s"] / out["ours_numba_loop_s"]
+        out["ratio_fuzzylite_vs_python_call"] = out["fuzzylite_call_s"] / out["ours_python_call_s"]
+
+    try:
+        sim = skfuzzy_sim(inv)
+    except ImportError as exc:
+        out["skfuzzy"] = f"skipped: {exc}"
+    else:
+        def sk_once():
+            i = k[0] = (k[0] + 1) % n_in
+            skfuzzy_eval(sim, inv, xl1[i], xl2[i])
+
+        sk_once()
+        out["skfuzzy_call_s"] = _per_call(sk_once, sz["skfuzzy_calls"], sz["peer_repeats"])
+        out["skfuzzy_calls"] = sz["skfuzzy_calls"]
+        m = min(100, 5 * sz["skfuzzy_calls"])
+        ref = np.array([skfuzzy_eval(sim, inv, a, b) for a, b in zip(xl1[:m], xl2[:m])])
+        out["skfuzzy_max_abs_diff"] = float(np.max(np.abs(ref - ours_vals[:m])))
+        out["skfuzzy_note"] = ("Mamdani + centroid on 201-point universes (cache=False): "
+                               "approximate, not numerically equal; output scale 0.25")
+        out["ratio_skfuzzy_vs_numba"] = out["skfuzzy_call_s"] / out["ours_numba_loop_s"]
+    return out
+
+
+def bench_dynamics(sz):
+    m = rb.puma560()
+    p = m.params
+    rng = np.random.default_rng(1)
+    n_pts = 1000
+    qs = np.ascontiguousarray(rng.uniform(-1.5, 1.5, (n_pts, 3)))
+    qds = np.ascontiguousarray(rng.uniform(-1.0, 1.0, (n_pts, 3)))
+    ws = np.zeros(rb.WS_SIZE)
+    M, c, g, f = np.zeros((3, 3)), np.zeros(3), np.zeros(3), np.zeros(3)
+    out = {"points": n_pts, "repeats": sz["repeats"]}
+    out["ours_numba_loop_s"] = _njit_per_call(_dyn_loop, (p, qs, qds, M, c, g, f, ws),
+                                              sz["dynamics_loop_calls"], sz["repeats"])
+    out["ours_numba_loop_calls"] = sz["dynamics_loop_calls"]
+    qdd = np.zeros(3)
+    tau = np.array([1.0, 20.0, 2.0])
+    f_tip = np.array([0.0, 0.0, -10.0])
+    out["ours_forward_dynamics_s"] = _njit_per_call(_fd_loop, (p, qs, qds, tau, f_tip, qdd, ws),
+                                                    sz["dynamics_loop_calls"], sz["repeats"])
+    k = [0]
+
+    def ours_py():
+        i = k[0] = (k[0] + 1) % n_pts
+        q, qd = qs[i], qds[i]
+        m.mass_matrix(q), m.coriolis(q, qd), m.gravity(q), m.friction(qd)
+
+    ours_py()
+    out["ours_python_methods_s"] = _per_call(ours_py, sz["dynamics_rtb_calls"], sz["peer_repeats"])
+    try:
+        robot = rtb_puma3()
+    except ImportError as exc:
+        out["rtb"] = f"skipped: {exc}"
+        return out
+
+    def rtb_once():
+        i = k[0] = (k[0] + 1) % n_pts
+        q, qd = qs[i], qds[i]
+        robot.inertia(q), robot.coriolis(q, qd) @ qd, robot.gravload(q), robot.friction(qd)
+
+    def rtb_accel():
+        i = k[0] = (k[0] + 1) % n_pts
+        robot.accel(qs[i], qds[i], tau)
+
+    rtb_once()
+    rtb_accel()
+    out["rtb_call_s"] = _per_call(rtb_once, sz["dynamics_rtb_calls"], sz["peer_repeats"])
+    out["rtb_accel_call_s"] = _per_call(rtb_accel, sz["dynamics_rtb_calls"], sz["peer_repeats"])
+    out["rtb_calls"] = sz["dynamics_rtb_calls"]
+    out["ratio"] = out["rtb_call_s"] / out["ours_numba_loop_s"]
+    out["ratio_forward_dynamics"] = out["rtb_accel_call_s"] / out["ours_forward_dynamics_s"]
+    # agreement (sanity: the same model)
+    err = 0.0
+    for i in range(20):
+        q, qd = qs[i], qds[i]
+        err = max(err,
+                  float(np.max(np.abs(robot.inertia(q) - m.mass_matrix(q)))),
+                  float(np.max(np.abs(robot.coriolis(q, qd) @ qd - m.coriolis(q, qd)))),
+                  float(np.max(np.abs(robot.gravload(q) - m.gravity(q)))),
+                  float(np.max(np.abs(robot.friction(qd) - m.friction(qd)))))
+    out["max_abs_diff_vs_rtb"] = err
+    return out
+
+
+def bench_scaling(sc, sz):
+    out = {"durations": [], "batches": []}
+    for d in sz["durations_s"]:
+        s = sc.with_overrides(duration_s=float(d))
+        system = build(s)
+        walls = [simulate(s, system=system).wall_s for _ in range(sz["duration_repeats"])]
+        w = _median(walls)
+        out["durations"].append({"duration_s": float(d), "n_steps": s.n_steps,
+                                 "repeats": sz["duration_repeats"], "wall_s": w,
+                                 "wall_per_simulated_s": w / d})
+    base = sc.with_overrides(duration_s=float(sz["batch_duration_s"]))
+    for n in sz["batches"]:
+        repeats = 5 if n == 1 else (3 if n <= 10 else 1)
+        loop, whole = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            total = 0.0
+            for i in range(n):
+                total += simulate(base.with_overrides(**{"plant.seed": i})).wall_s
+            whole.append(time.perf_counter() - t0)
+            loop.append(total)
+        out["batches"].append({"runs": n, "duration_s": float(sz["batch_duration_s"]),
+                               "repeats": repeats, "loop_wall_s": _median(loop),
+                               "whole_s": _median(whole),
+                               "loop_wall_per_run_s": _median(loop) / n,
+                               "whole_per_run_s": _median(whole) / n})
+    per_s = [r["wall_per_simulated_s"] for r in out["durations"]]
+    per_run = [r["loop_wall_per_run_s"] for r in out["batches"]]
+    out["duration_spread"] = max(per_s) / min(per_s)
+    out["batch_spread"] = max(per_run) / min(per_run)
+    out["note"] = ("whole = scenario resolution + build (IK, fuzzy systems) + the compiled loop; "
+                   "loop = res.wall_s only; one process, one core")
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# table
+# ---------------------------------------------------------------------------------------
+def _table(R, sizes, quick):
+    rows = Rows()
+    cl = R["closed_loop"]
+    rows.add(f"closed loop 10 s @1kHz fsmc+fac, warm (med of {cl['repeats']}, res.wall_s)",
+             cl["wall_s"], target="<= 10 ms", passed=cl["wall_s"] <= T_WALL_S)
+    rows.add("  real-time factor", cl["realtime_factor"], unit="x", target=">= 1000x",
+             passed=cl["realtime_factor"] >= T_RTF)
+    rows.add("  whole simulate(sc) call (build + loop)", cl["whole_call_s"])
+    rows.add("  first call in this process (cache load)", cl["first_call_in_process_s"])
+    cs = R["cold_start"]
+    if isinstance(cs, dict):
+        rows.add(f"cold `fuzzy-impedance run`, numba cache (med of {cs['repeats']})",
+                 cs["with_cache_s"], target="<= 3 s", passed=cs["with_cache_s"] <= T_COLD_S)
+        rows.add("  of which interpreter + imports (floor)", cs["import_floor_s"])
+        if cs["no_cache_s"] is not None:
+            rows.add("cold `fuzzy-impedance run`, no numba cache (1 run)", cs["no_cache_s"])
+    rl = R["reference_loop"]
+    if isinstance(rl, dict):
+        ext = f", {rl['steps_run']} run + extrap." if rl["extrapolated"] else ""
+        rows.add(f"plant loop 10k RK4 steps vs rtb accel (lower bound{ext})", rl["ours_wall_s"],
+                 peer=rl["peer_wall_s"], peer_name="rtb", ratio=rl["ratio"], target=">= 1000x",
+                 passed=rl["ratio"] >= T_REF_RATIO)
+    ct = R["controller_step"]
+    rows.add(f"controller.step() from Python p50 ({ct['calls']:,} calls)", ct["p50_us"] * 1e-6)
+    rows.add("controller.step() from Python p99", ct["p99_us"] * 1e-6,
+             target="<= 10 us (budget 1 ms)", passed=ct["p99_us"] <= T_CTRL_P99_US)
+    fz = R["fuzzy"]
+    has_fl = "fuzzylite_call_s" in fz
+    rows.add("Table 2 eval: ts2_kernel in numba loop vs pyfuzzylite", fz["ours_numba_loop_s"],
+             peer=fz.get("fuzzylite_call_s"), peer_name="fuzzylite",
+             ratio=fz.get("ratio_fuzzylite_vs_numba"), target="<= 1 us",
+             passed=fz["ours_numba_loop_s"] <= T_TS2_NS * 1e-9)
+    if has_fl:
+        rows.add("  speed-up vs pyfuzzylite engine.process()", fz["ratio_fuzzylite_vs_numba"],
+                 unit="x", target=">= 100x",
+                 passed=fz["ratio_fuzzylite_vs_numba"] >= T_FL_RATIO)
+    rows.add("Table 2 eval: ts2_kernel called from Python", fz["ours_python_call_s"],
+             peer=fz.get("fuzzylite_call_s"), peer_name="fuzzylite",
+             ratio=fz.get("ratio_fuzzylite_vs_python_call"))
+    if "skfuzzy_call_s" in fz:
+        rows.add("Table 2 eval: numba loop vs skfuzzy compute() (approx.)",
+                 fz["ours_numba_loop_s"], peer=fz["skfuzzy_call_s"], peer_name="skfuzzy",
+                 ratio=fz["ratio_skfuzzy_vs_numba"])
+    dy = R["dynamics"]
+    rows.add("M, C qd, g, friction: kernels in numba loop vs rtb", dy["ours_numba_loop_s"],
+             peer=dy.get("rtb_call_s"), peer_name="rtb", ratio=dy.get("ratio"))
+    rows.add("forward dynamics: kernel in numba loop vs rtb accel", dy["ours_forward_dynamics_s"],
+             peer=dy.get("rtb_accel_call_s"), peer_name="rtb", ratio=dy.get("ratio_forward_dynamics"))
+    rows.add("M, C qd, g, friction: RobotModel methods from Python", dy["ours_python_methods_s"],
+             peer=dy.get("rtb_call_s"), peer_name="rtb",
+             ratio=(dy["rtb_call_s"] / dy["ours_python_methods_s"]) if "rtb_call_s" in dy else None)
+    sc_ = R["scaling"]
+    for r in sc_["durations"]:
+        rows.add(f"scaling: {r['duration_s']:g} s run, wall per simulated s", r["wall_per_simulated_s"])
+    for r in sc_["batches"]:
+        rows.add(f"scaling: batch of {r['runs']} x {r['duration_s']:g} s, loop wall per run",
+                 r["loop_wall_per_run_s"])
+        rows.add(f"  (whole per run incl. build)", r["whole_per_run_s"])
+    rows.add("scaling: spread of per-simulated-s cost (max/min)", sc_["duration_spread"], unit="x")
+    rows.add("scaling: spread of per-run cost (max/min)", sc_["batch_spread"], unit="x")
+    return rows
+
+
+def _default_out():
+    cand = Path.cwd() / "benchmarks" / "suite.py"
+    if cand.exists() and cand.resolve() == Path(__file__).resolve():
+        return Path.cwd() / "benchmarks" / "results.json"
+    return Path.cwd() / "bench-results.json"
+
+
+def _check_finite(obj, path="results"):
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            _check_finite(v, f"{path}.{k}")
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            _check_finite(v, f"{path}[{i}]")
+    elif isinstance(obj, float) and not math.isfinite(obj):
+        raise RuntimeError(f"{path}: non-finite figure {obj!r}")
+
+
+def main(quick=False, out=None):
+    """Run the suite, print the table, write the JSON; return 0 when it ran."""
+    sz = dict(QUICK if quick else FULL)
+    out = Path(out) if out is not None else _default_out()
+    t_start = time.perf_counter()
+    sc = scenario.default()
+    R = {}
+    steps = [
+        ("closed loop (warm)", "closed_loop", lambda: bench_closed_loop(sc, sz)),
+        ("cold start (subprocesses)", "cold_start", lambda: bench_cold_start(sz)),
+        ("reference loop (rtb)", "reference_loop",
+         lambda: bench_reference_loop(sc, build(sc), sz, R["closed_loop"]["wall_s"])),
+        ("controller step from Python", "controller_step", lambda: bench_controller_step(sc, sz)),
+        ("fuzzy evaluation", "fuzzy", lambda: bench_fuzzy(sz)),
+        ("dynamics", "dynamics", lambda: bench_dynamics(sz)),
+        ("scaling", "scaling", lambda: bench_scaling(sc, sz)),
+    ]
+    for i, (label, key, fn) in enumerate(steps, 1):
+        _progress(f"{i}/{len(steps)} {label} ...")
+        t0 = time.perf_counter()
+        try:
+            R[key] = fn()
+        except ImportError as exc:  # a peer is not installed
+            R[key] = f"skipped: {exc}"
+        R.setdefault("section_seconds", {})[key] = time.perf_counter() - t0
+    rows = _table(R, sz, quick)
+    table = rows.render()
+    checked = [r for r in rows.rows if r["passed"] is not None]
+    n_pass = sum(bool(r["passed"]) for r in checked)
+    doc = {
+        "suite": "fuzzy_impedance benchmarks",
+        "quick": bool(quick),
+        "machine": machine_info(),
+        "sizes": sz,
+        "targets": {"closed_loop_wall_s": T_WALL_S, "realtime_factor": T_RTF,
+                    "cold_start_with_cache_s": T_COLD_S, "reference_ratio": T_REF_RATIO,
+                    "controller_p99_us": T_CTRL_P99_US, "controller_budget_us": T_CTRL_BUDGET_US,
+                    "ts2_per_call_ns": T_TS2_NS, "fuzzylite_ratio": T_FL_RATIO},
+        "summary": {"targets_checked": len(checked), "targets_passed": n_pass,
+                    "failed": [r["name"].strip() for r in checked if not r["passed"]],
+                    "suite_seconds": time.perf_counter() - t_start},
+        **R,
+        "table": rows.rows,
+    }
+    _check_finite(doc)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=2) + "\n")
+    m = doc["machine"]
+    print(f"fuzzy_impedance benchmarks{' (quick sizes)' if quick else ''} - {m['cpu_model']}, "
+          f"{m['usable_cores']}/{m['logical_cores']} cores, python {m['python']}, "
+          f"numpy {m['numpy']}, numba {m['numba']}")
+    print(table)
+    print(f"targets passed: {n_pass}/{len(checked)}; figures are medians (repeat counts in "
+          f"{out}); ratio = peer / ours")
+    if quick:
+        print("quick mode: tiny sizes, the rtb loop is extrapolated; not for comparison")
+    return 0

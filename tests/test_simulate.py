@@ -1,0 +1,114 @@
+"""Simulator: RK4 plant integration, the closed loop on the default scenario, determinism."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fuzzy_impedance import metrics, scenario
+from fuzzy_impedance import robot as rb
+from fuzzy_impedance.environment import Environment, Plane, StiffnessSchedule
+from fuzzy_impedance.simulate import rk4_step_kernel, simulate
+
+FAR = Environment(Plane([0.0, 0.0, -10.0], [0.0, 0.0, 1.0]), StiffnessSchedule([0.0], [5000.0]))
+Q0 = np.array([0.2, 0.6, -2.6])
+
+
+def integrate(model, q, qd, h, n, torque):
+    ep = FAR.packed()
+    sw = np.zeros((14, 3))
+    rws = np.zeros(rb.WS_SIZE + 9)
+    q, qd = q.copy(), qd.copy()
+    for k in range(n):
+        rk4_step_kernel(model.params, ep, FAR.stiffness.times, FAR.stiffness.values, k * h, h, q, qd,
+                        torque(q, qd), sw, rws)
+    return q, qd
+
+
+def test_gravity_compensation_stays_put():
+    plant = rb.perturbed(rb.puma560(), rng=np.random.default_rng(3))
+    q, qd = integrate(plant, Q0, np.zeros(3), 1e-3, 2000, lambda q, qd: plant.gravity(q))
+    np.testing.assert_allclose(q, Q0, atol=1e-10)
+    np.testing.assert_allclose(qd, 0.0, atol=1e-10)
+    # and without the compensation it falls
+    q2, _ = integrate(plant, Q0, np.zeros(3), 1e-3, 200, lambda q, qd: np.zeros(3))
+    assert np.max(np.abs(q2 - Q0)) > 1e-2
+
+
+def potential(model, q, q_ref=np.zeros(3), n=24):
+    """V(q) - V(q_ref) = integral of g(q) . dq along the straight joint-space segment."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    s = 0.5 * (x + 1.0)
+    dq = q - q_ref
+    return 0.5 * sum(wi * model.gravity(q_ref + si * dq) @ dq for si, wi in zip(s, w))
+
+
+def energy(model, q, qd):
+    return 0.5 * qd @ model.mass_matrix(q) @ qd + potential(model, q)
+
+
+def test_energy_conserved_to_rk4_accuracy():
+    plant = dataclasses.replace(rb.perturbed(rb.puma560(), rng=np.random.default_rng(1)),
+                                B=np.zeros(3), Tc=np.zeros((3, 2)))
+    qd0 = np.array([0.8, -0.5, 1.0])
+    e0 = energy(plant, Q0, qd0)
+    drifts = []
+    for h in (2e-3, 1e-3):
+        q, qd = integrate(plant, Q0, qd0, h, int(round(1.0 / h)), lambda q, qd: np.zeros(3))
+        drifts.append(abs(energy(plant, q, qd) - e0))
+    scale = 0.5 * qd0 @ plant.mass_matrix(Q0) @ qd0
+    assert drifts[1] < 1e-7 * scale
+    # fourth-order method: halving the step shrinks the error by about 16
+    assert drifts[0] / drifts[1] > 8.0
+
+
+@pytest.fixture(scope="module")
+def impedance_default():
+    return simulate(scenario.default(), controller="impedance")
+
+
+def test_uncompensated_default_is_stable_in_contact_with_visible_errors(impedance_default):
+    r = impedance_default
+    m = metrics.compute(r)
+    assert np.all(np.isfinite(r.log))
+    assert m["contact_lost_s"] == 0.0
+    assert np.all(np.abs(r["qd"]) < 1.0)  # no runaway
+    # the 15 degree mismatch and the heavier links show: tens of newtons and centimetres
+    assert m["force_rms_error_N"] > 20.0
+    assert m["position_rms_error_mm"] > 10.0
+    assert m["perturbation_factors"]["mass"] and all(1.1 <= f <= 1.3 for f in m["perturbation_factors"]["mass"])
+
+
+def test_metrics_have_the_documented_keys(impedance_default):
+    m = metrics.compute(impedance_default)
+    for k in ["force_rms_error_N", "force_max_error_N", "position_rms_error_mm", "position_max_error_mm",
+              "torque_rms_Nm", "max_abs_torque_Nm", "contact_lost_s", "torque_saturated_s",
+              "simulated_s", "wall_s", "realtime_factor", "controller", "scenario",
+              "perturbation_factors"]:
+        assert k in m
+    assert len(m["torque_rms_Nm"]) == 3 and m["simulated_s"] == pytest.approx(10.0)
+
+
+def test_same_scenario_same_bytes():
+    sc = scenario.load(None, ["duration_s=1.0"])
+    a, b = simulate(sc), simulate(sc)
+    assert a.log.tobytes() == b.log.tobytes()
+
+
+def test_torque_limits_switch():
+    sc = scenario.load(None, ["duration_s=3.0", "controller.name=impedance", "environment.mismatch_deg=60",
+                              "task.path_start_s=0.0", "task.path_duration_s=2.0", "task.path_length_m=0.2"])
+    limits = rb.puma560().tau_max
+    on = simulate(sc)
+    off = simulate(sc.with_overrides(plant__torque_limits=False))
+    assert metrics.compute(on)["torque_saturated_s"] > 0.1
+    assert np.all(np.abs(on["tau"]) <= limits + 1e-12)
+    assert metrics.compute(off)["torque_saturated_s"] == 0.0
+    assert np.any(np.abs(off["tau"]) > limits)
+
+
+def test_substeps_converge():
+    sc = scenario.load(None, ["duration_s=1.0", "controller.name=impedance"])
+    p1 = simulate(sc)["p"]
+    p4 = simulate(sc.with_overrides(rk4_substeps=4))["p"]
+    assert np.max(np.abs(p1 - p4)) < 1e-6
