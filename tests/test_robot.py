@@ -298,10 +298,13 @@ def test_ik_nominal_pose_branch():
     q = model.inverse_kinematics(model.forward_kinematics(qn))
     np.testing.assert_allclose(q, qn, atol=1e-12)
     assert _elbow_above_line(model, qn)
-    qdown = model.inverse_kinematics(model.forward_kinematics(qn), elbow="down")
+    # the other elbow branch reaches the same point with the elbow below
+    qa = np.array([0.3, 80 * DEG, -170 * DEG])
+    pa = model.forward_kinematics(qa)
+    np.testing.assert_allclose(model.inverse_kinematics(pa), qa, atol=1e-12)
+    qdown = model.inverse_kinematics(pa, elbow="down")
     assert not _elbow_above_line(model, qdown)
-    np.testing.assert_allclose(model.forward_kinematics(qdown),
-                               model.forward_kinematics(qn), atol=1e-12)
+    np.testing.assert_allclose(model.forward_kinematics(qdown), pa, atol=1e-12)
 
 
 def test_ik_round_trip_and_toolbox_branch():
@@ -343,9 +346,10 @@ def test_ik_unreachable_raises():
 
 def test_ik_joint_limit_violation_raises():
     model = rb.puma560()
-    # reachable, but the right-shoulder elbow-up solution needs q2 < -45 deg
-    p = model.forward_kinematics([0.0, -80 * DEG, 0.0])
-    with pytest.raises(ValueError, match="limit"):
+    # reachable (folded elbow), but the right-shoulder elbow-up solution
+    # needs q3 = -240 deg (= 120 deg), outside [-225, 45] deg
+    p = model.forward_kinematics([0.0, 100 * DEG, -240 * DEG])
+    with pytest.raises(ValueError, match="limit of joint 3"):
         model.inverse_kinematics(p)
 
 

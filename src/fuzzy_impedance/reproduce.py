@@ -13,9 +13,13 @@ import json
 import sys
 
 from . import metrics, plots
-from .simulate import fuzzy_systems, simulate
+from .scenario import fuzzy_systems
+from .simulate import simulate
 
 CONTROLLER_ORDER = ("impedance", "fsmc", "fac", "fsmc+fac", "smc-bl")
+PAPER_VARIANT = "fsmc+fac, paper inverse-model scale 0.25"
+"""An extra row: the integrated controller with the paper's inverse-model output
+scale 0.25 instead of the default 0.05 (see docs/paper-notes.md: it limit-cycles)."""
 ROW_KEYS = ("controller", "force_rms_error_N", "force_max_error_N", "position_rms_error_mm",
             "position_max_error_mm", "max_abs_torque_Nm", "torque_rms_Nm", "chattering_Nm_per_step",
             "contact_lost_s", "torque_saturated_s", "realtime_factor")
@@ -75,6 +79,11 @@ def reproduce(sc, out_dir, progress=False, formats=("png", "svg")):
     results = run_all(sc, progress=progress)
     full = {name: metrics.compute(r) for name, r in results.items()}
     rows = [{k: full[n][k] for k in ROW_KEYS} for n in results]
+    scales = sc["controller.fac.inverse_model_scales"]
+    if scales[2] != 0.25:
+        paper = metrics.compute(simulate(sc.with_overrides(
+            controller__fac__inverse_model_scales=[*scales[:2], 0.25]), controller="fsmc+fac"))
+        rows.append({k: paper[k] for k in ROW_KEYS} | {"controller": PAPER_VARIANT})
     (out_dir / "results.json").write_text(json.dumps({
         "rows": rows,
         "final_centres": full.get("fsmc+fac", {}).get("final_centres"),

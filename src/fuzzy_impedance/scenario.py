@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import fuzzy
+
 
 class ScenarioError(ValueError):
     """A scenario key or file is invalid; the message names it and what is allowed."""
@@ -190,11 +192,43 @@ def _validate(d):
     if np.linalg.norm(np.cross(n, p)) < 1e-6 * np.linalg.norm(n) * np.linalg.norm(p):
         raise ScenarioError("task.path_direction: is along task.surface_normal; allowed: a direction "
                             "with a component in the planned plane")
+    fuzzy_systems(d)  # rule tables, partitions and scales are checked at load time
     T = d["duration_s"]
     if d["control_rate_hz"] * T < 1:
         raise ScenarioError(f"duration_s: {T} s is shorter than one control period; allowed: "
                             ">= 1 / control_rate_hz")
     return d
+
+
+def fuzzy_systems(scenario):
+    """The three fuzzy systems of a scenario (or its dict): the data file, the
+    ``controller.fac`` scales and conjunction, then ``controller.fuzzy`` overrides.
+
+    Returns
+    -------
+    dict
+        ``{"fsmc", "inverse_model", "flc"}`` -> :class:`~fuzzy_impedance.fuzzy.TakagiSugeno`.
+    """
+    data = scenario.data if isinstance(scenario, Scenario) else scenario
+    over = data["controller"]["fuzzy"]
+    fac = data["controller"]["fac"]
+    unknown = sorted(set(over) - {"fsmc", "inverse_model", "flc"})
+    if unknown:
+        raise ScenarioError(f"controller.fuzzy.{unknown[0]}: unknown fuzzy system; "
+                            "allowed: fsmc, inverse_model, flc")
+    base = fuzzy.read_system_dicts()
+    # the scenario's outer-loop scaling factors and conjunction are the systems' own
+    for name, key in (("inverse_model", "inverse_model_scales"), ("flc", "flc_scales")):
+        base[name]["input_scales"] = fac[key][:2]
+        base[name]["output_scale"] = fac[key][2]
+        base[name]["conjunction"] = fac["conjunction"]
+    out = {}
+    for name in ("fsmc", "inverse_model", "flc"):
+        try:
+            out[name] = fuzzy.system_from_dict(name, _deep_update(base[name], over.get(name, {})))
+        except ValueError as exc:
+            raise ScenarioError(f"controller.fuzzy.{exc}") from None
+    return out
 
 
 def parse_override(text):

@@ -23,11 +23,10 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from . import fuzzy
 from . import robot as rb
 from .controllers import Controller, Gains, TaskGeometry, controller_step_kernel
 from .environment import Environment, Plane, StiffnessSchedule, contact_force_kernel, mismatched_plane
-from .scenario import Scenario, ScenarioError, _deep_update
+from .scenario import Scenario, ScenarioError, fuzzy_systems
 from .trajectory import P_DIR, P_DURATION, P_LENGTH, P_SIZE, P_START, P_T0, R_FORCE, R_POS, R_SIZE, references_kernel
 from .controllers import base as cb
 
@@ -180,30 +179,6 @@ class System:
     controller: Controller
     q0: np.ndarray
     qd0: np.ndarray = field(default_factory=lambda: np.zeros(3))
-
-
-def fuzzy_systems(scenario):
-    """The three fuzzy systems of a scenario: the data file with ``controller.fuzzy`` overrides."""
-    over = scenario["controller.fuzzy"]
-    fac = scenario["controller.fac"]
-    base = fuzzy.read_system_dicts()
-    # the scenario's outer-loop scaling factors and conjunction are the systems' own
-    for name, key in (("inverse_model", "inverse_model_scales"), ("flc", "flc_scales")):
-        base[name]["input_scales"] = fac[key][:2]
-        base[name]["output_scale"] = fac[key][2]
-        base[name]["conjunction"] = fac["conjunction"]
-    out = {}
-    for name in ("fsmc", "inverse_model", "flc"):
-        d = _deep_update(base[name], over.get(name, {}))
-        try:
-            out[name] = fuzzy.system_from_dict(name, d)
-        except ValueError as exc:
-            raise ScenarioError(f"controller.fuzzy.{exc}") from None
-    unknown = set(over) - set(out)
-    if unknown:
-        raise ScenarioError(f"controller.fuzzy.{sorted(unknown)[0]}: unknown fuzzy system; "
-                            "allowed: fsmc, inverse_model, flc")
-    return out
 
 
 def gains(scenario, name=None):

@@ -1,0 +1,113 @@
+"""Smoke test of the benchmark suite: ``python -m benchmarks --quick``.
+
+Runs the suite in a subprocess from the project root and checks the JSON it
+writes: the sections are there and every figure is a positive finite number.
+No speed assertions (those are the suite's own table, on a quiet machine).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+pytest.importorskip("roboticstoolbox")
+pytest.importorskip("fuzzylite")
+
+SECTIONS = ("machine", "sizes", "targets", "summary", "closed_loop", "cold_start",
+            "reference_loop", "controller_step", "fuzzy", "dynamics", "scaling", "table")
+
+
+def _positive(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench") / "r.json"
+    p = subprocess.run([sys.executable, "-m", "benchmarks", "--quick", "--out", str(out)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "benchmark" in p.stdout and "ratio" in p.stdout  # the table was printed
+    assert out.exists()
+    return json.loads(out.read_text())
+
+
+def test_sections_and_machine(results):
+    for key in SECTIONS:
+        assert key in results, key
+    assert results["quick"] is True
+    m = results["machine"]
+    assert m["cpu_model"] and m["logical_cores"] >= 1
+    for key in ("python", "numpy", "numba"):
+        assert isinstance(m[key], str) and m[key]
+
+
+def test_closed_loop_and_cold_start(results):
+    cl = results["closed_loop"]
+    for key in ("wall_s", "whole_call_s", "realtime_factor", "per_step_s", "fresh_build_wall_s",
+                "first_call_in_process_s"):
+        assert _positive(cl[key]), key
+    assert cl["scenario"]["n_steps"] == 10_000 and cl["repeats"] >= 1
+    bd = cl["breakdown"]
+    assert isinstance(bd, dict), bd
+    assert _positive(bd["controller_step_s"]) and _positive(bd["plant_rk4_step_s"])
+    cs = results["cold_start"]
+    assert _positive(cs["with_cache_s"]) and _positive(cs["import_floor_s"])
+    assert cs["no_cache_s"] is None  # skipped in quick mode
+
+
+def test_peers(results):
+    rl = results["reference_loop"]
+    for key in ("peer_wall_s", "ours_wall_s", "ratio", "peer_per_step_s"):
+        assert _positive(rl[key]), key
+    assert rl["extrapolated"] and rl["steps_compared"] == 10_000
+    fz = results["fuzzy"]
+    for key in ("ours_numba_loop_s", "ours_python_call_s", "fuzzylite_call_s",
+                "ratio_fuzzylite_vs_numba"):
+        assert _positive(fz[key]), key
+    # the pyfuzzylite engine of the suite is the same rule base (not a speed check)
+    assert fz["fuzzylite_max_abs_diff"] < 1e-9
+    if "skfuzzy_call_s" in fz:
+        assert _positive(fz["skfuzzy_call_s"]) and fz["skfuzzy_max_abs_diff"] < 0.25
+    dy = results["dynamics"]
+    for key in ("ours_numba_loop_s", "ours_forward_dynamics_s", "ours_python_methods_s",
+                "rtb_call_s", "rtb_accel_call_s", "ratio"):
+        assert _positive(dy[key]), key
+    assert dy["max_abs_diff_vs_rtb"] < 1e-6  # same model as rtb's
+
+
+def test_controller_step(results):
+    ct = results["controller_step"]
+    assert ct["calls"] >= 1000
+    for key in ("p50_us", "p99_us", "mean_us", "max_us", "budget_us"):
+        assert _positive(ct[key]), key
+    assert ct["p50_us"] <= ct["p99_us"] <= ct["max_us"]
+
+
+def test_scaling(results):
+    sc = results["scaling"]
+    assert len(sc["durations"]) >= 2 and len(sc["batches"]) >= 2
+    for row in sc["durations"]:
+        assert _positive(row["wall_s"]) and _positive(row["wall_per_simulated_s"])
+    for row in sc["batches"]:
+        assert _positive(row["loop_wall_per_run_s"]) and _positive(row["whole_per_run_s"])
+    assert _positive(sc["duration_spread"]) and _positive(sc["batch_spread"])
+
+
+def test_table_rows(results):
+    rows = results["table"]
+    assert len(rows) >= 10
+    for r in rows:
+        assert _positive(r["ours"]), r["name"]
+        assert r["passed"] in (True, False, None)
+        if r["peer"] is not None:
+            assert _positive(r["peer"]) and _positive(r["ratio"]), r["name"]
+    s = results["summary"]
+    assert s["targets_checked"] >= 6 and 0 <= s["targets_passed"] <= s["targets_checked"]

@@ -1,0 +1,114 @@
+"""The paper's controllers on the project's scenarios (issue: what it must show)."""
+
+import numpy as np
+import pytest
+
+from fuzzy_impedance import metrics, scenario
+from fuzzy_impedance import robot as rb
+from fuzzy_impedance.controllers import CONTROLLERS
+from fuzzy_impedance.simulate import build, simulate
+
+LIMITS = rb.puma560().tau_max
+
+
+@pytest.fixture(scope="module")
+def default_runs():
+    sc = scenario.default()
+    return {name: simulate(sc, controller=name) for name in CONTROLLERS}
+
+
+@pytest.fixture(scope="module")
+def default_metrics(default_runs):
+    return {n: metrics.compute(r) for n, r in default_runs.items()}
+
+
+def test_integrated_controller_recovers_force_and_path(default_metrics, default_runs):
+    imp, ff = default_metrics["impedance"], default_metrics["fsmc+fac"]
+    assert ff["force_rms_error_N"] <= imp["force_rms_error_N"] / 10
+    assert ff["position_rms_error_mm"] <= imp["position_rms_error_mm"] / 3
+    assert ff["contact_lost_s"] == 0.0
+    assert ff["torque_saturated_s"] == 0.0
+    assert np.all(np.abs(default_runs["fsmc+fac"]["tau"]) <= LIMITS)
+
+
+def test_each_loop_does_its_own_job(default_metrics):
+    imp = default_metrics["impedance"]
+    assert default_metrics["fac"]["force_rms_error_N"] < imp["force_rms_error_N"] / 5
+    assert default_metrics["fsmc"]["position_rms_error_mm"] < imp["position_rms_error_mm"] / 2
+    # and the outer loop does nothing for the path, the inner loop nothing for the force
+    assert default_metrics["fsmc"]["force_rms_error_N"] > imp["force_rms_error_N"] / 2
+    assert default_metrics["smc-bl"]["force_rms_error_N"] <= imp["force_rms_error_N"] / 10
+
+
+def test_chattering_is_bounded(default_metrics):
+    for name, m in default_metrics.items():
+        assert m["chattering_Nm_per_step"] < 1.0, name
+
+
+def test_centres_move_only_while_force_error_persists():
+    r = simulate(scenario.load(None, ["duration_s=30"]))
+    c = r["centres"]
+    moved = np.any(np.diff(c, axis=0) != 0.0, axis=1)
+    ef = metrics.force_error(r)
+    # learning needs a force error outside the inverse model's Z x Z core:
+    # |e_f| > 8/12 N or |delta e_f| > 6/12 N (half-widths 8 and 6 N, cores 1/12)
+    outside = (np.abs(ef[1:]) > 8.0 / 12.0) | (np.abs(np.diff(ef)) > 6.0 / 12.0)
+    assert np.all(outside[moved])
+    assert moved[:1000].any()  # they learn the contact at the start
+    assert moved[3000:3300].any()  # and after the stiffness step at 3 s
+    # bounded: after the last change of profile and stiffness (7 s) they settle and stay
+    last_move = np.nonzero(moved)[0].max() * r.system.scenario.control_period
+    assert last_move < 15.0
+    assert np.max(np.abs(c)) < 100.0
+    np.testing.assert_array_equal(c[15000], c[-1])
+
+
+def test_paper_inverse_model_scale_limit_cycles():
+    """The paper's 0.25 output scale (documented deviation): bounded force, drifting centres."""
+    sc = scenario.load(None, ["duration_s=20", "controller.fac.inverse_model_scales=[8, 6, 0.25]"])
+    r = simulate(sc)
+    ef = metrics.force_error(r)[12000:]
+    c = r["centres"]
+    assert ef.std() > 0.3  # a sustained oscillation ...
+    assert np.max(np.abs(c[-1])) > np.max(np.abs(c[10000])) + 5.0  # ... and the outer centres drift
+    dflt = metrics.force_error(simulate(sc.with_overrides(controller__fac__inverse_model_scales=[8, 6, 0.05])))
+    assert dflt[12000:].std() < 0.05
+
+
+ANGLES = [0, 5, 10, 15, 20, 25]
+SEEDS = [1, 2, 3, 4, 5]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("angle", ANGLES)
+def test_results_hold_across_mismatch_and_seeds(angle, seed, request):
+    if angle == 0:
+        # at 0 degrees there is no geometric error: the uncompensated force error is only the
+        # stiffness schedule's (about 6 N RMS), and the instantaneous stiffness steps alone cost
+        # any controller about 1.4 N RMS; the tenfold target is missed (measured: 4.0-4.3x)
+        request.applymarker(pytest.mark.xfail(strict=True, reason="tenfold force at 0 deg: 4.0-4.3x"))
+    sc = scenario.load(None, [f"environment.mismatch_deg={angle}", f"plant.seed={seed}"])
+    m = {n: metrics.compute(simulate(sc, controller=n)) for n in ("impedance", "fsmc", "fac", "fsmc+fac")}
+    imp, ff = m["impedance"], m["fsmc+fac"]
+    assert ff["contact_lost_s"] == 0.0 and ff["torque_saturated_s"] == 0.0
+    assert ff["position_rms_error_mm"] <= imp["position_rms_error_mm"] / 3
+    assert m["fac"]["force_rms_error_N"] < imp["force_rms_error_N"]
+    assert m["fsmc"]["position_rms_error_mm"] < imp["position_rms_error_mm"]
+    assert ff["force_rms_error_N"] <= imp["force_rms_error_N"] / 10
+
+
+def test_deployable_step_matches_the_simulated_loop():
+    """Controller.step from Python gives the same torques as the compiled loop logs."""
+    sc = scenario.load(None, ["duration_s=0.2"])
+    sysm = build(sc)
+    r = simulate(sc, system=sysm)
+    ctrl = build(sc).controller
+    ctrl.reset()
+    from fuzzy_impedance.trajectory import references
+
+    for k in range(0, 200):
+        t = k * sc.control_period
+        q, qd = r["q"][k], r["qd"][k]
+        refs = references(sysm.path, sysm.force_times, sysm.force_values, t)
+        tau = ctrl.step(t, q, qd, -r["f_contact"][k], refs).copy()
+        np.testing.assert_allclose(tau, r["tau"][k], rtol=1e-12, atol=1e-12)
