@@ -419,14 +419,22 @@ default rebuilds section 4 so that it exercises everything the text names:
   than the model (seeded factors, recorded in `metrics.json`), joint friction in the
   plant only, torque limits on.
 - **Surface**: planned as the horizontal plane through the start point
-  `[0.5, -0.05, 0.3]` m; the real plane is rotated 15 degrees about the axis across
-  the path (the x axis here), rising ahead of the tip: about 27 mm higher than planned
-  after the 0.1 m path.
-- **Path**: 0.1 m along +y, quintic time law from t = 1 s to t = 7 s.
+  `[0.4, -0.15, 0.3]` m (joint 1 near 0, the arm in its plane); the real plane is
+  rotated 15 degrees about the axis across the path (the y axis here), rising ahead
+  of the tip: about 27 mm higher than planned after the 0.1 m path.
+- **Path**: 0.1 m radially outwards along +x, quintic time law from t = 1 s to
+  t = 7 s. A path along y (a waist rotation) was tried first: the waist's Coulomb
+  friction (about 25 N m, some 50 N at the tip) exceeds the robust term's authority
+  (K_v = 20 N), so no controller with the paper's gains can hold that path; along x
+  the shoulder and elbow carry the motion and the friction is within reach.
 - **Force** (Fig. 5a): 5 N at the start (the run starts in contact with that force),
   ramping to 10 N by 1 s, a step to 20 N between 5.0 and 5.2 s.
 - **Stiffness** (Fig. 5b): 5000 N/m, stepping to 12000 N/m at 3 s and to 3000 N/m at
   6.5 s; the planner assumes 5000 N/m.
 - **Friction**: mu = 0.1 on the surface, regularised below 1 mm/s; the plant's Coulomb
   joint friction is smoothed below 0.01 rad/s.
+- **Outer-loop learning rate**: the fuzzy inverse model's output scale is 0.05, not
+  the paper's 0.25: with 0.25 the learning loop's integral gain exceeds the stability
+  bound of the target impedance and the force limit-cycles (docs/paper-notes.md,
+  equation 9). `--set controller.fac.inverse_model_scales=[8,6,0.25]` restores it.
 - **Gains**: the paper's, section 4."""
