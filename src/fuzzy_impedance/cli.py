@@ -52,6 +52,13 @@ def _parser():
     rp.add_argument("--overwrite", action="store_true")
     rp.add_argument("--duration", type=float, default=None, help="override duration_s")
 
+    rb = sub.add_parser("robustness", help="mismatch angle x plant seed table for the paper's controllers")
+    scenario_args(rb)
+    rb.add_argument("--angles", default="0,5,10,15,20,25", help="mismatch angles, deg (comma list)")
+    rb.add_argument("--seeds", default="1,2,3,4,5", help="plant seeds (comma list)")
+    rb.add_argument("--out", default=None, help="output folder (default: runs/robustness-N)")
+    rb.add_argument("--overwrite", action="store_true")
+
     b = sub.add_parser("bench", help="speed benchmarks against the reference tools")
     b.add_argument("--quick", action="store_true", help="tiny sizes (a smoke test)")
     b.add_argument("--out", default=None, help="where to write results.json "
@@ -149,6 +156,36 @@ def cmd_reproduce(args):
     return 0
 
 
+def _numbers(text, what, kind):
+    try:
+        return [kind(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise UsageError(f"--{what} {text!r}: expected a comma-separated list of numbers") from None
+
+
+def cmd_robustness(args):
+    import csv
+
+    from . import experiments, scenario
+
+    angles = _numbers(args.angles, "angles", float)
+    seeds = _numbers(args.seeds, "seeds", int)
+    sc = scenario.load(args.scenario, args.overrides)
+    for a in angles:  # validate every angle before running anything
+        scenario.load(None, [f"environment.mismatch_deg={a!r}"], base=sc.data)
+    out = output_dir(args.out, "robustness", args.overwrite)
+    rows = experiments.robustness(sc, angles, seeds)
+    (out / "robustness.md").write_text(experiments.markdown(rows))
+    write_json(out / "robustness.json", {"rows": rows, "scenario": sc.to_dict()})
+    with open(out / "robustness.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    sys.stdout.write(experiments.markdown(rows))
+    print(f"wrote {out}/robustness.md, robustness.csv, robustness.json")
+    return 0
+
+
 def cmd_bench(args):
     try:
         from benchmarks.suite import main as bench_main
@@ -162,7 +199,7 @@ def main(argv=None):
     args = _parser().parse_args(argv)
     try:
         return {"run": cmd_run, "scenario": cmd_scenario, "reproduce": cmd_reproduce,
-                "bench": cmd_bench}[args.command](args)
+                "robustness": cmd_robustness, "bench": cmd_bench}[args.command](args)
     except (ScenarioError, UsageError) as exc:
         print(f"fuzzy-impedance: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

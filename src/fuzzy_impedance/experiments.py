@@ -1,0 +1,77 @@
+"""Experiments over many runs: the mismatch x seed robustness table.
+
+``robustness(base, angles, seeds)`` runs the uncompensated and the paper's
+controllers on every (mismatch angle, plant seed) pair and returns one row per
+pair with the RMS errors and the improvement ratios; ``fuzzy-impedance
+robustness`` writes it as Markdown, CSV and JSON.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from . import metrics
+from .simulate import simulate
+
+CONTROLLERS = ("impedance", "fsmc", "fac", "fsmc+fac")
+
+
+class Progress:
+    """A plain text progress bar on stderr (only when it is a terminal, or forced)."""
+
+    def __init__(self, total, label="", enabled=None, width=30):
+        self.total, self.label, self.width, self.n = total, label, width, 0
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.t0 = time.perf_counter()
+
+    def step(self, note=""):
+        self.n += 1
+        if not self.enabled:
+            return
+        done = int(self.width * self.n / self.total)
+        el = time.perf_counter() - self.t0
+        eta = el / self.n * (self.total - self.n)
+        print(f"\r{self.label} [{'#' * done}{'.' * (self.width - done)}] {self.n}/{self.total} "
+              f"{el:5.1f}s eta {eta:5.1f}s {note:20s}", end="", file=sys.stderr, flush=True)
+        if self.n == self.total:
+            print(file=sys.stderr)
+
+
+def robustness(base, angles=(0, 5, 10, 15, 20, 25), seeds=(1, 2, 3, 4, 5), progress=None):
+    """Rows of RMS errors and improvement ratios for every (angle, seed)."""
+    bar = Progress(len(angles) * len(seeds), "robustness", progress)
+    rows = []
+    for a in angles:
+        for s in seeds:
+            sc = base.with_overrides(environment__mismatch_deg=float(a), plant__seed=int(s))
+            m = {n: metrics.compute(simulate(sc, controller=n)) for n in CONTROLLERS}
+            imp, ff = m["impedance"], m["fsmc+fac"]
+            row = {"mismatch_deg": a, "seed": s}
+            for n in CONTROLLERS:
+                row[f"{n}.force_rms_N"] = m[n]["force_rms_error_N"]
+                row[f"{n}.position_rms_mm"] = m[n]["position_rms_error_mm"]
+            row["force_ratio"] = imp["force_rms_error_N"] / ff["force_rms_error_N"]
+            row["position_ratio"] = imp["position_rms_error_mm"] / ff["position_rms_error_mm"]
+            row["fsmc+fac.contact_lost_s"] = ff["contact_lost_s"]
+            row["fsmc+fac.torque_saturated_s"] = ff["torque_saturated_s"]
+            row["fsmc+fac.max_abs_torque_Nm"] = ff["max_abs_torque_Nm"]
+            rows.append(row)
+            bar.step(f"{a} deg seed {s}")
+    return rows
+
+
+def markdown(rows):
+    """The table as Markdown."""
+    head = ("| mismatch [deg] | seed | impedance F / P | fsmc F / P | fac F / P | fsmc+fac F / P "
+            "| force ratio | path ratio | fsmc+fac peak torque [N m] | saturated [s] | contact lost [s] |")
+    out = [head, "|" + "---|" * 11]
+    for r in rows:
+        cells = [f"{r['mismatch_deg']}", f"{r['seed']}"]
+        for n in CONTROLLERS:
+            cells.append(f"{r[n + '.force_rms_N']:.2f} / {r[n + '.position_rms_mm']:.2f}")
+        cells += [f"{r['force_ratio']:.1f}x", f"{r['position_ratio']:.1f}x",
+                  f"{r['fsmc+fac.max_abs_torque_Nm']:.0f}", f"{r['fsmc+fac.torque_saturated_s']:.3f}",
+                  f"{r['fsmc+fac.contact_lost_s']:.3f}"]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
