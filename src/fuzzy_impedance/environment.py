@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
+from ._jit import JIT
 
 STEP = 0
 LINEAR = 1
@@ -141,7 +142,7 @@ class StiffnessSchedule:
         return out if np.ndim(t) else float(out[0])
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def breakpoints_value(times, values, mode, t):
     """Value of a breakpoint table at ``t``: held (``STEP``) or interpolated (``LINEAR``).
 
@@ -166,7 +167,7 @@ def breakpoints_value(times, values, mode, t):
     return values[i] + (values[i + 1] - values[i]) * (t - times[i]) / dt
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def breakpoints_slope(times, values, t):
     """Slope of the linearly interpolated breakpoint table at ``t`` (0 outside)."""
     m = times.shape[0]
@@ -181,7 +182,7 @@ def breakpoints_slope(times, values, t):
     return (values[i + 1] - values[i]) / dt
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def contact_force_kernel(ep, k_times, k_values, t, p, v, f_out):
     """Force of the surface on the tip, base frame, N; returns the normal force.
 

@@ -29,6 +29,7 @@ from .environment import Environment, Plane, StiffnessSchedule, contact_force_ke
 from .scenario import Scenario, ScenarioError, fuzzy_systems
 from .trajectory import P_DIR, P_DURATION, P_LENGTH, P_SIZE, P_START, P_T0, R_FORCE, R_POS, R_SIZE, references_kernel
 from .controllers import base as cb
+from ._jit import JIT
 
 # ---- log columns ---------------------------------------------------------------------
 SIGNALS = [  # name, unit, width
@@ -49,7 +50,7 @@ L_S, L_KFZ, L_UFAC, L_PL = COL["s"], COL["K_fz"], COL["u_fac"], COL["p_learn"]
 L_E, L_N, L_SAT = COL["e_task"], COL["normal"], COL["saturated"]
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _derivative(rp, ep, k_t, k_v, t, q, qd, tau, qdd, p, v, f, J, rws):
     """Plant + contact: joint accelerations of the true robot at ``(t, q, qd)``."""
     rb.fk_kernel(rp, q, p)
@@ -60,7 +61,7 @@ def _derivative(rp, ep, k_t, k_v, t, q, qd, tau, qdd, p, v, f, J, rws):
     rb.forward_dynamics_kernel(rp, q, qd, tau, f, qdd, rws)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def rk4_step_kernel(rp, ep, k_t, k_v, t, h, q, qd, tau, sw, rws):
     """One classical RK4 step of ``(q, qd)`` over ``h`` with ``tau`` held; in place.
 
@@ -95,7 +96,7 @@ def rk4_step_kernel(rp, ep, k_t, k_v, t, h, q, qd, tau, sw, rws):
         qd[i] = qd0[i] + h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def simulate_kernel(rp_true, tau_max, limit_torque, ep, k_t, k_v, pp, f_t, f_v,
                     cp, rp_nom, fz, cs, cws, T, substeps, q, qd, log):
     """Run ``log.shape[0]`` control periods from ``(q, qd)``; fill ``log`` (see ``SIGNALS``).

@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+from ._jit import JIT
 
 KNOWN = 0
 ESTIMATED = 1
 NORMAL_MODES = {"known": KNOWN, "estimated": ESTIMATED}
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def task_frame_kernel(n_in, path_dir, R_out):
     """Rotation base -> task frame from the inward normal and the path direction.
 
@@ -57,7 +58,7 @@ def task_frame_kernel(n_in, path_dir, R_out):
     R_out[2, 2] = n_in[0] * a1 - n_in[1] * a0
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def estimate_normal_kernel(f_meas, v, mu, v_eps, f_min, n_io):
     """Estimate the inward surface normal from the force sensor (paper, section 2).
 

@@ -13,6 +13,7 @@ import numba as nb
 import numpy as np
 
 from .environment import LINEAR, breakpoints_slope, breakpoints_value
+from ._jit import JIT
 
 # Packed path parameters
 P_START = 0  # 3: start point p_0, base frame, m
@@ -31,7 +32,7 @@ R_FORCE_RATE = 10  # its time derivative, N/s
 R_SIZE = 11
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def references_kernel(pp, f_times, f_values, t, refs_out):
     """Fill ``refs_out`` (``R_SIZE``) with the path and force references at ``t``."""
     T = pp[P_DURATION]

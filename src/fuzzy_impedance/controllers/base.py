@@ -30,6 +30,7 @@ from ..trajectory import R_ACC, R_FORCE, R_FORCE_RATE, R_POS, R_SIZE, R_VEL
 from .fac import SECOND_INPUTS, fac_step_kernel
 from .fsmc import ROBUST_BOUNDARY_LAYER, ROBUST_FUZZY, ROBUST_NONE, robust_term_kernel
 from .impedance import impedance_error_kernel, inverse_dynamics_torque_kernel
+from .._jit import JIT
 
 CONTROLLERS = {
     "impedance": (ROBUST_NONE, False),
@@ -96,7 +97,7 @@ def _state_size(n_flc):
     return S_CENTRES + 2 * n_flc
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def controller_step_kernel(cp, rp, fz, cs, ws, t, q, qd, f_meas, refs, tau_out):
     """One control period: measured state and force in, joint torques out.
 

@@ -20,13 +20,14 @@ from __future__ import annotations
 import numba as nb
 
 from ..fuzzy import ts2_kernel
+from .._jit import JIT
 
 SECOND_INPUT_DIFFERENCE = 0
 SECOND_INPUT_AREA = 1
 SECOND_INPUTS = {"difference": SECOND_INPUT_DIFFERENCE, "area": SECOND_INPUT_AREA}
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def fac_step_kernel(e_f, e_f_prev, has_prev, second_input, T,
                     inv_cores1, inv_cores2, inv_centres, inv_scales,
                     flc_cores1, flc_cores2, flc_centres, flc_scales, conj_min,

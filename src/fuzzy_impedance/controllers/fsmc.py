@@ -13,13 +13,14 @@ from __future__ import annotations
 import numba as nb
 
 from ..fuzzy import ts1_kernel
+from .._jit import JIT
 
 ROBUST_NONE = 0
 ROBUST_FUZZY = 1
 ROBUST_BOUNDARY_LAYER = 2
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def sat(x):
     """Saturation: ``x`` clipped to [-1, 1]."""
     if x > 1.0:
@@ -29,7 +30,7 @@ def sat(x):
     return x
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def robust_term_kernel(mode, s, phi, Kv, cores, centres, mu_ws, k_out):
     """Robust term ``K_fz`` (N, task frame) from the sliding variable ``s`` (m/s).
 

@@ -11,9 +11,10 @@ position ``x_c`` of the fuzzy adaptive outer loop (equation 12).
 from __future__ import annotations
 
 import numba as nb
+from .._jit import JIT
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def impedance_error_kernel(Md, Bd, Kd, x, xd, x_r, xd_r, xdd_r, f_e, int_f, int_e, int_de, n_held,
                            e_out, s_out, xdd_s_out):
     """Sliding variable (3) and reference acceleration (time derivative of 6).
@@ -62,7 +63,7 @@ def impedance_error_kernel(Md, Bd, Kd, x, xd, x_r, xd_r, xdd_r, f_e, int_f, int_
         xdd_s_out[i] = xdd_r[i] - (Bd[i] * de + Kd[i] * e + f_e[i]) / Md[i]
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def inverse_dynamics_torque_kernel(H, g, J, R, xdd_s, jdot_qd, f_task, tmp3a, tmp3b, tau_out):
     """Joint torques of the inverse-dynamics law (4)-(5) in its simulation form (14).
 
