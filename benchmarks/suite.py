@@ -56,7 +56,7 @@ FULL = dict(
     ts2_loop_calls=1_000_000,
     ts2_python_calls=100_000,
     fuzzylite_calls=10_000,
-    skfuzzy_calls=300,
+    skfuzzy_calls=100,
     dynamics_loop_calls=1_000_000,
     dynamics_rtb_calls=2_000,
     repeats=5,                    # micro-benchmark repeats (median)
@@ -76,7 +76,7 @@ QUICK = dict(
     ts2_loop_calls=100_000,
     ts2_python_calls=5_000,
     fuzzylite_calls=300,
-    skfuzzy_calls=20,
+    skfuzzy_calls=5,
     dynamics_loop_calls=100_000,
     dynamics_rtb_calls=100,
     repeats=3,
@@ -156,6 +156,7 @@ def machine_info():
         "scikit-fuzzy": _version("scikit-fuzzy"),
         "fuzzy-impedance": _version("fuzzy-impedance"),
         "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "load_average_1m": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
     }
 
 
@@ -312,7 +313,7 @@ def skfuzzy_sim(ts, n_points=201):
         cons[k] = fuzz.trimf(u, [v - w, v, v + w])
     rules = [ctrl.Rule(ants[0][rl] & ants[1][cl], cons[lab]) for _, _, rl, cl, lab in ts.table.cells()]
     system = ctrl.ControlSystem(rules)
-    return ctrl.ControlSystemSimulation(system, cache=False)
+    return ctrl.ControlSystemSimulation(system)  # defaults; the inputs never repeat
 
 
 def skfuzzy_eval(sim, ts, x1, x2):
@@ -382,17 +383,29 @@ def bench_closed_loop(sc, sz):
     t0 = time.perf_counter()
     first = simulate(sc)
     first_call = time.perf_counter() - t0
-    walls, calls = [], []
+    # the compiled loop on prebuilt blocks (what res.wall_s is meant to time)
+    system = build(sc)
+    system.plant.params  # the lazily packed plant parameters (see fresh_build_wall_s)
+    walls = []
     for _ in range(sz["closed_loop_repeats"]):
-        t0 = time.perf_counter()
-        res = simulate(sc)
-        calls.append(time.perf_counter() - t0)
+        res = simulate(sc, system=system)
         walls.append(res.wall_s)
     if not np.all(np.isfinite(res.log)):
         raise RuntimeError("closed loop: non-finite log")
+    # whole simulate(sc) calls: scenario -> build -> loop
+    calls, fresh = [], []
+    for _ in range(sz["closed_loop_repeats"]):
+        t0 = time.perf_counter()
+        r = simulate(sc)
+        calls.append(time.perf_counter() - t0)
+        fresh.append(r.wall_s)
+    s_build = build(sc)
+    t0 = time.perf_counter()
+    s_build.plant.params
+    params_s = time.perf_counter() - t0
     wall = _median(walls)
     duration = sc["duration_s"]
-    return {
+    out = {
         "scenario": {"duration_s": duration, "control_rate_hz": sc["control_rate_hz"],
                      "rk4_substeps": sc["rk4_substeps"], "controller": sc["controller.name"],
                      "n_steps": sc.n_steps},
@@ -401,10 +414,86 @@ def bench_closed_loop(sc, sz):
         "first_call_loop_wall_s": first.wall_s,
         "wall_s": wall,
         "wall_s_min": min(walls),
-        "whole_call_s": _median(calls),
         "per_step_s": wall / sc.n_steps,
         "realtime_factor": duration / wall,
+        "whole_call_s": _median(calls),
+        "fresh_build_wall_s": _median(fresh),
+        "plant_params_packing_s": params_s,
+        "note": ("wall_s = res.wall_s of simulate(sc, system=prebuilt) with plant.params already "
+                 "packed; fresh_build_wall_s = res.wall_s of simulate(sc), which also times the "
+                 "lazy packing of the perturbed plant's parameters (plant_params_packing_s)"),
     }
+    try:
+        out["breakdown"] = closed_loop_breakdown(sc, system, res, sz)
+    except Exception as exc:  # the kernels' signatures are internal; never fail the suite
+        out["breakdown"] = f"unavailable: {type(exc).__name__}: {exc}"
+    return out
+
+
+@nb.njit(cache=False)
+def _ctrl_loop(step, cp, rp, fz, cs, ws, T, Q, QD, F, REFS, tau):
+    acc = 0.0
+    for k in range(Q.shape[0]):
+        step(cp, rp, fz, cs, ws, k * T, Q[k], QD[k], F[k], REFS[k], tau)
+        acc += tau[0]
+    return acc
+
+
+@nb.njit(cache=False)
+def _plant_loop(rk4, rp, ep, kt, kv, T, substeps, Q, QD, TAU, sw, rws):
+    acc = 0.0
+    q = np.zeros(3)
+    qd = np.zeros(3)
+    h = T / substeps
+    for k in range(Q.shape[0]):
+        q[:] = Q[k]
+        qd[:] = QD[k]
+        for j in range(substeps):
+            rk4(rp, ep, kt, kv, k * T + j * h, h, q, qd, TAU[k], sw, rws)
+        acc += q[0]
+    return acc
+
+
+def closed_loop_breakdown(sc, system, res, sz):
+    """Per-step cost of the loop's two halves, each replayed in a numba loop."""
+    from fuzzy_impedance.controllers.base import controller_step_kernel
+    from fuzzy_impedance.simulate import L_TAU, rk4_step_kernel
+
+    log = res.log
+    Q = np.ascontiguousarray(log[:, L_Q:L_Q + 3])
+    QD = np.ascontiguousarray(log[:, L_QD:L_QD + 3])
+    F = np.ascontiguousarray(-log[:, L_FC:L_FC + 3])
+    TAU = np.ascontiguousarray(log[:, L_TAU:L_TAU + 3])
+    T = sc.control_period
+    REFS = np.stack([references(system.path, system.force_times, system.force_values, k * T)
+                     for k in range(Q.shape[0])])
+    c = system.controller
+    tau = np.zeros(3)
+    ctrl_w = []
+    for _ in range(sz["repeats"] + 1):  # the first compiles
+        c.reset()
+        t0 = time.perf_counter()
+        _ctrl_loop(controller_step_kernel, c.cp, c.rp, c.fz, c.cs, c.ws, T, Q, QD, F, REFS, tau)
+        ctrl_w.append(time.perf_counter() - t0)
+    env = system.environment
+    sw = np.zeros((14, 3))
+    rws = np.zeros(rb.WS_SIZE + 9)
+    args = (rk4_step_kernel, system.plant.params, env.packed(), env.stiffness.times,
+            env.stiffness.values, T, sc["rk4_substeps"], Q, QD, TAU, sw, rws)
+    plant_w = []
+    for _ in range(sz["repeats"] + 1):
+        t0 = time.perf_counter()
+        _plant_loop(*args)
+        plant_w.append(time.perf_counter() - t0)
+    n = Q.shape[0]
+    ctrl = _median(ctrl_w[1:]) / n
+    plant = _median(plant_w[1:]) / n
+    total = res.wall_s / n
+    return {"method": "closed-loop states replayed through each kernel in a numba loop",
+            "steps": n, "repeats": sz["repeats"],
+            "controller_step_s": ctrl, "plant_rk4_step_s": plant,
+            "loop_step_s": total, "rest_s": total - ctrl - plant,
+            "controller_fraction": ctrl / total, "plant_fraction": plant / total}
 
 
 def _cli_command():
@@ -601,11 +690,12 @@ def bench_fuzzy(sz):
         sk_once()
         out["skfuzzy_call_s"] = _per_call(sk_once, sz["skfuzzy_calls"], sz["peer_repeats"])
         out["skfuzzy_calls"] = sz["skfuzzy_calls"]
-        m = min(100, 5 * sz["skfuzzy_calls"])
+        m = min(50, 2 * sz["skfuzzy_calls"])
         ref = np.array([skfuzzy_eval(sim, inv, a, b) for a, b in zip(xl1[:m], xl2[:m])])
         out["skfuzzy_max_abs_diff"] = float(np.max(np.abs(ref - ours_vals[:m])))
-        out["skfuzzy_note"] = ("Mamdani + centroid on 201-point universes (cache=False): "
-                               "approximate, not numerically equal; output scale 0.25")
+        out["skfuzzy_note"] = ("Mamdani + centroid on 201-point universes, default "
+                               "ControlSystemSimulation (distinct inputs, so its result cache "
+                               "never hits): approximate, not numerically equal")
         out["ratio_skfuzzy_vs_numba"] = out["skfuzzy_call_s"] / out["ours_numba_loop_s"]
     return out
 
@@ -677,6 +767,7 @@ def bench_scaling(sc, sz):
     for d in sz["durations_s"]:
         s = sc.with_overrides(duration_s=float(d))
         system = build(s)
+        system.plant.params
         walls = [simulate(s, system=system).wall_s for _ in range(sz["duration_repeats"])]
         w = _median(walls)
         out["durations"].append({"duration_s": float(d), "n_steps": s.n_steps,
@@ -685,25 +776,33 @@ def bench_scaling(sc, sz):
     base = sc.with_overrides(duration_s=float(sz["batch_duration_s"]))
     for n in sz["batches"]:
         repeats = 5 if n == 1 else (3 if n <= 10 else 1)
-        loop, whole = [], []
+        loop, whole, params = [], [], []
         for _ in range(repeats):
             t0 = time.perf_counter()
-            total = 0.0
+            total = tp = 0.0
             for i in range(n):
-                total += simulate(base.with_overrides(**{"plant.seed": i})).wall_s
+                s = base.with_overrides(**{"plant.seed": i})
+                system = build(s)
+                t1 = time.perf_counter()
+                system.plant.params
+                tp += time.perf_counter() - t1
+                total += simulate(s, system=system).wall_s
             whole.append(time.perf_counter() - t0)
             loop.append(total)
+            params.append(tp)
         out["batches"].append({"runs": n, "duration_s": float(sz["batch_duration_s"]),
                                "repeats": repeats, "loop_wall_s": _median(loop),
                                "whole_s": _median(whole),
                                "loop_wall_per_run_s": _median(loop) / n,
+                               "plant_params_per_run_s": _median(params) / n,
                                "whole_per_run_s": _median(whole) / n})
     per_s = [r["wall_per_simulated_s"] for r in out["durations"]]
     per_run = [r["loop_wall_per_run_s"] for r in out["batches"]]
     out["duration_spread"] = max(per_s) / min(per_s)
     out["batch_spread"] = max(per_run) / min(per_run)
-    out["note"] = ("whole = scenario resolution + build (IK, fuzzy systems) + the compiled loop; "
-                   "loop = res.wall_s only; one process, one core")
+    out["note"] = ("loop = res.wall_s only (plant.params packed beforehand); whole = scenario "
+                   "overrides + build (IK, fuzzy systems, parameter packing) + loop; one process, "
+                   "one core, runs in sequence")
     return out
 
 
@@ -717,8 +816,16 @@ def _table(R, sizes, quick):
              cl["wall_s"], target="<= 10 ms", passed=cl["wall_s"] <= T_WALL_S)
     rows.add("  real-time factor", cl["realtime_factor"], unit="x", target=">= 1000x",
              passed=cl["realtime_factor"] >= T_RTF)
+    bd = cl.get("breakdown")
+    if isinstance(bd, dict):
+        rows.add("  per step: whole loop", bd["loop_step_s"])
+        rows.add("  per step: controller_step_kernel (numba loop)", bd["controller_step_s"])
+        rows.add("  per step: plant RK4 step (numba loop)", bd["plant_rk4_step_s"])
+    rows.add("  res.wall_s of simulate(sc) on a fresh build", cl["fresh_build_wall_s"],
+             target="<= 10 ms", passed=cl["fresh_build_wall_s"] <= T_WALL_S)
+    rows.add("    of which lazy plant.params packing", cl["plant_params_packing_s"])
     rows.add("  whole simulate(sc) call (build + loop)", cl["whole_call_s"])
-    rows.add("  first call in this process (cache load)", cl["first_call_in_process_s"])
+    rows.add("  first call in this process (numba cache load/compile)", cl["first_call_in_process_s"])
     cs = R["cold_start"]
     if isinstance(cs, dict):
         rows.add(f"cold `fuzzy-impedance run`, numba cache (med of {cs['repeats']})",
@@ -767,7 +874,7 @@ def _table(R, sizes, quick):
     for r in sc_["batches"]:
         rows.add(f"scaling: batch of {r['runs']} x {r['duration_s']:g} s, loop wall per run",
                  r["loop_wall_per_run_s"])
-        rows.add(f"  (whole per run incl. build)", r["whole_per_run_s"])
+        rows.add("  whole per run (incl. build + params packing)", r["whole_per_run_s"])
     rows.add("scaling: spread of per-simulated-s cost (max/min)", sc_["duration_spread"], unit="x")
     rows.add("scaling: spread of per-run cost (max/min)", sc_["batch_spread"], unit="x")
     return rows
@@ -796,6 +903,7 @@ def main(quick=False, out=None):
     sz = dict(QUICK if quick else FULL)
     out = Path(out) if out is not None else _default_out()
     t_start = time.perf_counter()
+    load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     sc = scenario.default()
     R = {}
     steps = [
@@ -835,13 +943,15 @@ def main(quick=False, out=None):
         **R,
         "table": rows.rows,
     }
+    doc["machine"]["load_average_1m_at_start"] = load0
     _check_finite(doc)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(doc, indent=2) + "\n")
     m = doc["machine"]
     print(f"fuzzy_impedance benchmarks{' (quick sizes)' if quick else ''} - {m['cpu_model']}, "
           f"{m['usable_cores']}/{m['logical_cores']} cores, python {m['python']}, "
-          f"numpy {m['numpy']}, numba {m['numba']}")
+          f"numpy {m['numpy']}, numba {m['numba']}"
+          + (f", load average {load0:.2f} at start" if load0 is not None else ""))
     print(table)
     print(f"targets passed: {n_pass}/{len(checked)}; figures are medians (repeat counts in "
           f"{out}); ratio = peer / ours")
