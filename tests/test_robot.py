@@ -17,7 +17,7 @@ N_CASES = 50
 DEG = math.pi / 180.0
 
 
-from oracles import _parallel_axis, oracle  # noqa: E402  (tests/ is on sys.path)
+from oracles import oracle  # noqa: E402  (tests/ is on sys.path)
 
 def close(actual, expected, rtol=1e-9):
     expected = np.asarray(expected, float)

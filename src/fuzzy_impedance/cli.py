@@ -9,11 +9,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
-from .scenario import SCHEMA, ScenarioError
+from .scenario import ScenarioError
 
 EXIT_USAGE = 2
 

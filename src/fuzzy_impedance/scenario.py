@@ -334,15 +334,11 @@ def load(path=None, overrides=(), base=None):
     for item in overrides:
         key, value = parse_override(item)
         if key not in SCHEMA and not key.startswith("controller.fuzzy."):
-            _validate_key_exists(key)
+            raise ScenarioError(f"{key}: unknown scenario key; see docs/scenario.md")
         over = {}
         _set(over, key, value)
         _merge(d, over)
     return Scenario(_validate(d))
-
-
-def _validate_key_exists(key):
-    raise ScenarioError(f"{key}: unknown scenario key; see docs/scenario.md")
 
 
 def default():
