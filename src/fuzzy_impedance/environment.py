@@ -183,6 +183,45 @@ def breakpoints_slope(times, values, t):
 
 
 @nb.njit(**JIT)
+def stiffness_kernel(ep, k_times, k_values, t):
+    """Stiffness ``k_e(t)`` of the packed environment ``ep``, N/m."""
+    return breakpoints_value(k_times, k_values, int(ep[E_INTERP]), t)
+
+
+@nb.njit(**JIT)
+def _contact(nx, ny, nz, ox, oy, oz, damping, mu, veps, k, px, py, pz, vx, vy, vz):
+    """Scalar core of :func:`contact_force_kernel`; returns ``(fx, fy, fz, f_n)``."""
+    depth = -(nx * (px - ox) + ny * (py - oy) + nz * (pz - oz))
+    if depth <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    vn = nx * vx + ny * vy + nz * vz
+    fn = k * depth - damping * vn
+    if fn < 0.0:
+        fn = 0.0
+    vtx = vx - vn * nx
+    vty = vy - vn * ny
+    vtz = vz - vn * nz
+    vt2 = vtx * vtx + vty * vty + vtz * vtz
+    c = mu * fn / np.sqrt(vt2 + veps * veps) if (vt2 > 0.0 or veps > 0.0) else 0.0
+    return fn * nx - c * vtx, fn * ny - c * vty, fn * nz - c * vtz, fn
+
+
+@nb.njit(inline="always", **JIT)
+def contact_force(ep, k, p, v):
+    """Force of the surface on the tip for a given stiffness, as a tuple.
+
+    The arithmetic of :func:`contact_force_kernel` with ``k = k_e(t)``
+    already evaluated (:func:`stiffness_kernel`) and the tip position ``p``
+    and velocity ``v`` given as 3-tuples; returns ``(fx, fy, fz, f_n)``.
+    Inlined into the callers: every array read happens before any branch,
+    so no reference counting is left in the hot loop.
+    """
+    return _contact(ep[E_NORMAL], ep[E_NORMAL + 1], ep[E_NORMAL + 2], ep[E_POINT],
+                    ep[E_POINT + 1], ep[E_POINT + 2], ep[E_DAMPING], ep[E_MU], ep[E_VFRIC],
+                    k, p[0], p[1], p[2], v[0], v[1], v[2])
+
+
+@nb.njit(**JIT)
 def contact_force_kernel(ep, k_times, k_values, t, p, v, f_out):
     """Force of the surface on the tip, base frame, N; returns the normal force.
 
@@ -210,30 +249,11 @@ def contact_force_kernel(ep, k_times, k_values, t, p, v, f_out):
     float
         Normal contact force magnitude ``f_n`` >= 0, N.
     """
-    nx = ep[E_NORMAL]
-    ny = ep[E_NORMAL + 1]
-    nz = ep[E_NORMAL + 2]
-    depth = -(nx * (p[0] - ep[E_POINT]) + ny * (p[1] - ep[E_POINT + 1])
-              + nz * (p[2] - ep[E_POINT + 2]))
-    if depth <= 0.0:
-        f_out[0] = 0.0
-        f_out[1] = 0.0
-        f_out[2] = 0.0
-        return 0.0
-    vn = nx * v[0] + ny * v[1] + nz * v[2]
-    k = breakpoints_value(k_times, k_values, int(ep[E_INTERP]), t)
-    fn = k * depth - ep[E_DAMPING] * vn
-    if fn < 0.0:
-        fn = 0.0
-    vtx = v[0] - vn * nx
-    vty = v[1] - vn * ny
-    vtz = v[2] - vn * nz
-    vt2 = vtx * vtx + vty * vty + vtz * vtz
-    veps = ep[E_VFRIC]
-    c = ep[E_MU] * fn / np.sqrt(vt2 + veps * veps) if (vt2 > 0.0 or veps > 0.0) else 0.0
-    f_out[0] = fn * nx - c * vtx
-    f_out[1] = fn * ny - c * vty
-    f_out[2] = fn * nz - c * vtz
+    k = stiffness_kernel(ep, k_times, k_values, t)
+    fx, fy, fz, fn = contact_force(ep, k, (p[0], p[1], p[2]), (v[0], v[1], v[2]))
+    f_out[0] = fx
+    f_out[1] = fy
+    f_out[2] = fz
     return fn
 
 

@@ -27,6 +27,9 @@ Compiled layer (the simulation hot path)
     :func:`partition_kernel`, :func:`ts1_kernel` and :func:`ts2_kernel` are
     allocation-free ``numba.njit`` functions over plain ``float64`` arrays.
     :meth:`TakagiSugeno.compiled` returns the arrays they need.
+    :func:`ts1_flat` and :func:`ts2_flat` are the same evaluations over tables
+    packed in one flat array at given offsets (the controller's layout),
+    inlined into their callers.
 
 Conventions
 -----------
@@ -1078,6 +1081,106 @@ def ts2_kernel(
     )
     den = w00 + w01 + w10 + w11
     return num / den * out_scale
+
+
+# Flat-layout variants for callers that keep several tables in one packed
+# array (the controller): a partition of ``n`` terms is ``a[o + 2 k + j] ==
+# cores[k, j]``, a table of singletons ``a[o + n2 i + j] == centres[i, j]``.
+# Same arithmetic as the kernels above (bit-identical results); they return
+# the output and the fired rules instead of filling scratch arrays. ts1_flat
+# and ts2_flat are inlined by numba into the caller (a call would leave an
+# exception exit in it, which defeats the reference-count pruning of the
+# caller's arrays); locate_flat is small enough for LLVM to inline.
+
+
+@numba.njit(cache=True, error_model="numpy")
+def locate_flat(a, o, n, xn):
+    """:func:`_locate` for the partition ``a[o:o + 2 n]`` (flat cores)."""
+    k = 0
+    while k < n - 1 and xn > a[o + 2 * k + 1]:
+        k += 1
+    hi = a[o + 2 * k]
+    lo = a[o + 2 * max(k - 1, 0) + 1]
+    kk = k
+    wl = 1.0
+    wh = 0.0
+    if k > 0 and xn < hi:
+        kk = k - 1
+        wl = (hi - xn) / (hi - lo)
+        wh = (xn - lo) / (hi - lo)
+    return kk, wl, wh
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def ts1_flat(a, o_cores, o_centres, n, in_scale, out_scale, x):
+    """:func:`ts1_kernel` over flat tables in ``a`` (cores at ``o_cores``, centres at ``o_centres``).
+
+    Returns the output only (no memberships are written).
+    """
+    xn = x / in_scale
+    bad = xn != xn
+    k, wl, wh = locate_flat(a, o_cores, n, _clip_unit(xn))
+    if bad:
+        wl = np.nan
+        wh = np.nan
+    k1 = min(k + 1, n - 1)   # == k only when wh == 0
+    num = wl * a[o_centres + k] + wh * a[o_centres + k1]
+    den = wl + wh
+    return num / den * out_scale
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def ts2_flat(a1, o1, n1, a2, o2, n2, c, oc, in_scale1, in_scale2, out_scale, conj_min, x1, x2):
+    """:func:`ts2_kernel` over flat tables; returns the output and the fired rules.
+
+    The partitions are ``a1[o1:o1 + 2 n1]`` and ``a2[o2:o2 + 2 n2]``, the
+    singletons ``c[oc:oc + n1 n2]`` (row-major ``(n1, n2)``).
+
+    Returns
+    -------
+    (y, k1, h1, k2, h2, w00, w01, w10, w11, fill)
+        The output; the rows ``k1, h1`` and columns ``k2, h2`` of the (at most)
+        2 x 2 fired block and the firing degrees of rules ``(k1, k2), (k1, h2),
+        (h1, k2), (h1, h2)``; ``fill`` the activation of every other rule (0,
+        or ``nan`` for a ``nan`` input). Writing ``fill`` everywhere, then
+        ``w11, w10, w01, w00`` in this order reproduces ``ts2_kernel``'s
+        ``act_out``.
+    """
+    xn1 = x1 / in_scale1
+    xn2 = x2 / in_scale2
+    bad = (xn1 != xn1) or (xn2 != xn2)
+    k1, a_1, b_1 = locate_flat(a1, o1, n1, _clip_unit(xn1))
+    k2, a_2, b_2 = locate_flat(a2, o2, n2, _clip_unit(xn2))
+    fill = 0.0
+    if bad:
+        fill = np.nan
+        a_1 = np.nan
+        b_1 = np.nan
+        a_2 = np.nan
+        b_2 = np.nan
+    h1 = min(k1 + 1, n1 - 1)
+    h2 = min(k2 + 1, n2 - 1)
+    if conj_min:
+        w00 = min(a_1, a_2)
+        w01 = min(a_1, b_2)
+        w10 = min(b_1, a_2)
+        w11 = min(b_1, b_2)
+    else:
+        w00 = a_1 * a_2
+        w01 = a_1 * b_2
+        w10 = b_1 * a_2
+        w11 = b_1 * b_2
+    if bad:
+        w00 = np.nan
+        w01 = np.nan
+        w10 = np.nan
+        w11 = np.nan
+    num = (
+        w00 * c[oc + k1 * n2 + k2] + w01 * c[oc + k1 * n2 + h2]
+        + w10 * c[oc + h1 * n2 + k2] + w11 * c[oc + h1 * n2 + h2]
+    )
+    den = w00 + w01 + w10 + w11
+    return num / den * out_scale, k1, h1, k2, h2, w00, w01, w10, w11, fill
 
 
 # ---------------------------------------------------------------------------

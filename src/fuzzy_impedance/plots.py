@@ -220,3 +220,29 @@ def comparison(results):
         position_error(r, ax=axs[1])
     fig.tight_layout()
     return fig
+
+
+def control_surface(system, centres=None, title=None):
+    """Control surface of a two-input fuzzy system (the inverse model, or the FLC with
+    given ``centres``), with its antecedent membership functions."""
+    if centres is not None:
+        system.centres = centres
+    X1, X2, Y = system.surface(61)
+    fig = plt.figure(figsize=(11, 3.6))
+    ax = fig.add_subplot(1, 3, 1, projection="3d")
+    ax.plot_surface(X1, X2, Y, cmap="viridis", lw=0)
+    ax.set_xlabel("$e_f$ [N]")
+    ax.set_ylabel("$\\Delta e_f$ [N]")
+    ax.set_title(title or system.name, fontsize=10)
+    x = np.linspace(-1.1, 1.1, 441)
+    for k, ax2 in enumerate((fig.add_subplot(1, 3, 2), fig.add_subplot(1, 3, 3))):
+        part = system.inputs[k]
+        mu = part.memberships(x)
+        for i, lab in enumerate(part.labels):
+            ax2.plot(x * system.input_scales[k], mu[:, i], lw=1.2, label=lab)
+        ax2.set_xlabel(["$e_f$ [N]", "$\\Delta e_f$ [N]"][k])
+        ax2.set_title("memberships", fontsize=10)
+        ax2.grid(alpha=0.3)
+        ax2.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig

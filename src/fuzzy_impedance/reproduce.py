@@ -64,7 +64,8 @@ def _markdown(rows, sc):
             lines.append(f"| {r['controller']} | {base['force_rms_error_N'] / r['force_rms_error_N']:.1f}x | "
                          f"{base['position_rms_error_mm'] / r['position_rms_error_mm']:.1f}x |")
     lines += ["", "Figures: fig2_fsmc (Table 1 system), fig4_trajectory, fig5_profiles, "
-              "fig6_uncompensated, fig7_fsmc_fac, fig8_centres, comparison (.png and .svg).", ""]
+              "fig6_uncompensated, fig7_fsmc_fac, fig8_centres, comparison, inverse_model_surface, "
+              "flc_surface_learned (.png and .svg).", ""]
     return "\n".join(lines)
 
 
@@ -91,8 +92,11 @@ def reproduce(sc, out_dir, progress=False, formats=("png", "svg")):
         "scenario": sc.to_dict(),
     }, indent=2) + "\n")
     (out_dir / "results.md").write_text(_markdown(rows, sc))
+    systems = fuzzy_systems(sc)
     figs = {
-        "fig2_fsmc": plots.figure2(fuzzy_systems(sc)["fsmc"]),
+        "fig2_fsmc": plots.figure2(systems["fsmc"]),
+        "inverse_model_surface": plots.control_surface(systems["inverse_model"],
+                                                       title="fuzzy inverse model (Table 2), p"),
         "fig4_trajectory": plots.figure4([results[n] for n in ("impedance", "fsmc+fac") if n in results]),
         "fig5_profiles": plots.figure5(next(iter(results.values()))),
         "comparison": plots.comparison(list(results.values())),
@@ -102,6 +106,9 @@ def reproduce(sc, out_dir, progress=False, formats=("png", "svg")):
     if "fsmc+fac" in results:
         figs["fig7_fsmc_fac"] = plots.figure_run(results["fsmc+fac"], "with compensation (fsmc+fac)")
         figs["fig8_centres"] = plots.figure8(results["fsmc+fac"])
+        figs["flc_surface_learned"] = plots.control_surface(
+            systems["flc"], results["fsmc+fac"]["centres"][-1].reshape(systems["flc"].shape),
+            title="FLC (Table 3) with the learned centres, u_FAC [m]")
     for name, fig in figs.items():
         plots._save(fig, str(out_dir / name), formats)
     return rows

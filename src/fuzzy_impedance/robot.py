@@ -13,6 +13,13 @@ Two layers are provided:
   packed parameter vector ``p = model.params`` (layout given by the ``P_*``
   constants), write into caller-provided outputs and use a caller-provided
   scratch array ``ws`` of length :data:`WS_SIZE`.
+* their building blocks, inlined into the fused loops of other modules
+  (tuples in, tuples out, no arrays written): :func:`tip_state` (the
+  trigonometry once, then tip position, Jacobian and tip velocity),
+  :func:`joint_friction`, :func:`joint_accelerations` (the forward dynamics
+  from the kinematics already computed), :func:`basis_values`,
+  :func:`mass_diagonal`, :func:`gravity_torque` and :func:`jdot_qd`.  The
+  kernels above are written with them, so both give bit-identical results.
 
 Dynamics
 --------
@@ -952,6 +959,16 @@ def _trig6(p, q):
 
 
 @numba.njit(**_NJI)
+def basis_values(c1, s1, c2, s2):
+    """The N_BASIS closed-form basis values from cos/sin of theta_2, theta_3."""
+    # joint numbering of the basis: "c2" = cos(theta_2) is c1 here, etc.
+    c23 = c1 * c2 - s1 * s2
+    s23 = s1 * c2 + c1 * s2
+    return (1.0, c2, s2, c23, s23, c1, s1, c1 * c1, c1 * s1, c23 * c23,
+            c23 * s23, c1 * c23 - s1 * s23, s1 * c23 + c1 * s23)
+
+
+@numba.njit(**_NJI)
 def _trig_basis(p, q, ws):
     """cos/sin of theta and the closed-form basis.
 
@@ -960,24 +977,20 @@ def _trig_basis(p, q, ws):
     ``ws`` (``W_COS``, ``W_SIN``, ``W_PHI``).
     """
     c0, s0, c1, s1, c2, s2 = _trig6(p, q)
-    # joint numbering of the basis: "c2" = cos(theta_2) is c1 here, etc.
-    c23 = c1 * c2 - s1 * s2
-    s23 = s1 * c2 + c1 * s2
-    phi = (1.0, c2, s2, c23, s23, c1, s1, c1 * c1, c1 * s1, c23 * c23,
-           c23 * s23, c1 * c23 - s1 * s23, s1 * c23 + c1 * s23)
+    phi = basis_values(c1, s1, c2, s2)
     ws[W_COS] = c0
     ws[W_COS + 1] = c1
     ws[W_COS + 2] = c2
     ws[W_SIN] = s0
     ws[W_SIN + 1] = s1
     ws[W_SIN + 2] = s2
-    ws[W_PHI] = 1.0
-    ws[W_PHI + 1] = c2
-    ws[W_PHI + 2] = s2
-    ws[W_PHI + 3] = c23
-    ws[W_PHI + 4] = s23
-    ws[W_PHI + 5] = c1
-    ws[W_PHI + 6] = s1
+    ws[W_PHI] = phi[0]
+    ws[W_PHI + 1] = phi[1]
+    ws[W_PHI + 2] = phi[2]
+    ws[W_PHI + 3] = phi[3]
+    ws[W_PHI + 4] = phi[4]
+    ws[W_PHI + 5] = phi[5]
+    ws[W_PHI + 6] = phi[6]
     ws[W_PHI + 7] = phi[7]
     ws[W_PHI + 8] = phi[8]
     ws[W_PHI + 9] = phi[9]
@@ -1024,6 +1037,12 @@ def _mass6(p, phi):
 
 
 @numba.njit(**_NJI)
+def mass_diagonal(p, phi):
+    """Diagonal (11, 22, 33) of M, as in :func:`_mass6`."""
+    return (_poly13(p, P_MC, phi), _poly3(p, P_MC + 25, phi), p[P_MC + 31])
+
+
+@numba.njit(**_NJI)
 def _cqd(p, qd, phi):
     """``C(q, qd) qd`` from the closed form."""
     # dM/dth2: M22, M23, M33 do not depend on theta_2 (basis prefix phi_0..2)
@@ -1057,7 +1076,7 @@ def _cqd(p, qd, phi):
 
 
 @numba.njit(**_NJI)
-def _grav(p, trig, phi):
+def gravity_torque(p, trig, phi):
     """Gravity holding torque from the closed form."""
     ca = p[P_CALPHA]
     sa = p[P_SALPHA]
@@ -1107,11 +1126,10 @@ def _tip_vectors(p, c0, s0, c1, s1, c2, s2):
 
 
 @numba.njit(**_NJI)
-def _jt_f(p, trig, fx, fy, fz):
-    """``J(q)^T f`` for a base-frame tip force."""
+def _jt_f_tv(p, trig, tv, fx, fy, fz):
+    """``J(q)^T f`` for a base-frame tip force, from the tip vectors ``tv``."""
     c0, s0, c1, s1, c2, s2 = trig
-    x0, y0, z0, x1, y1, z1, x2, y2, z2 = _tip_vectors(p, c0, s0, c1, s1,
-                                                      c2, s2)
+    x0, y0, z0, x1, y1, z1, x2, y2, z2 = tv
     # tau_j = z_{j-1} . ((p - o_{j-1}) x f), in frame j-1
     t0 = x0 * fy - y0 * fx
     fx, fy, fz = _rot_t(c0, s0, p[P_CALPHA], p[P_SALPHA], fx, fy, fz)
@@ -1119,6 +1137,52 @@ def _jt_f(p, trig, fx, fy, fz):
     fx, fy, fz = _rot_t(c1, s1, p[P_CALPHA + 1], p[P_SALPHA + 1], fx, fy, fz)
     t2 = x2 * fy - y2 * fx
     return t0, t1, t2
+
+
+@numba.njit(**_NJI)
+def _jt_f(p, trig, fx, fy, fz):
+    """``J(q)^T f`` for a base-frame tip force."""
+    c0, s0, c1, s1, c2, s2 = trig
+    tv = _tip_vectors(p, c0, s0, c1, s1, c2, s2)
+    return _jt_f_tv(p, trig, tv, fx, fy, fz)
+
+
+@numba.njit(**_NJI)
+def _jacobian9(p, trig, tv):
+    """Translational tip Jacobian from the tip vectors, row-major 9-tuple."""
+    c0, s0, c1, s1, c2, s2 = trig
+    x0, y0, z0, x1, y1, z1, x2, y2, z2 = tv
+    ca0 = p[P_CALPHA]
+    sa0 = p[P_SALPHA]
+    # column j: e_z x (p - o_{j-1}) in frame j-1, rotated to the base
+    u1, v1, w1 = _rot(c0, s0, ca0, sa0, -y1, x1, 0.0)
+    u, v, w = _rot(c1, s1, p[P_CALPHA + 1], p[P_SALPHA + 1], -y2, x2, 0.0)
+    u2, v2, w2 = _rot(c0, s0, ca0, sa0, u, v, w)
+    return (-y0, u1, u2,
+            x0, v1, v2,
+            0.0, w1, w2)
+
+
+@numba.njit(**_NJI)
+def tip_state(p, q0, q1, q2, v0, v1, v2):
+    """Kinematics of the tip at joint angles and rates given as scalars.
+
+    Returns ``(trig, tv, J, pv)``: ``trig`` as :func:`_trig6`, the tip
+    vectors ``tv`` (:func:`_tip_vectors`; ``tv[0:3]`` is the tip position),
+    the Jacobian ``J`` (row-major 9-tuple, :func:`_jacobian9`) and the tip
+    velocity ``pv = J qd`` (3-tuple), exactly as :func:`fk_kernel` and
+    :func:`jacobian_kernel` followed by the product ``J qd`` row by row.
+    """
+    s0, c0 = _sincos(q0 + p[P_OFFSET])
+    s1, c1 = _sincos(q1 + p[P_OFFSET + 1])
+    s2, c2 = _sincos(q2 + p[P_OFFSET + 2])
+    trig = (c0, s0, c1, s1, c2, s2)
+    tv = _tip_vectors(p, c0, s0, c1, s1, c2, s2)
+    J = _jacobian9(p, trig, tv)
+    pv = (J[0] * v0 + J[1] * v1 + J[2] * v2,
+          J[3] * v0 + J[4] * v1 + J[5] * v2,
+          J[6] * v0 + J[7] * v1 + J[8] * v2)
+    return trig, tv, J, pv
 
 
 @numba.njit(**_NJS)
@@ -1141,6 +1205,46 @@ def _friction_j(p, qd, i):
     k = P_COULOMB + 2 * i
     return _friction(p[P_VISCOUS + i], p[k], p[k + 1], p[P_COULOMB_VEL],
                      qd[i])
+
+
+@numba.njit(**_NJI)
+def joint_friction(p, v0, v1, v2):
+    """Joint friction of the three joints (joint rates as scalars)."""
+    vc = p[P_COULOMB_VEL]
+    return (_friction(p[P_VISCOUS], p[P_COULOMB], p[P_COULOMB + 1], vc, v0),
+            _friction(p[P_VISCOUS + 1], p[P_COULOMB + 2], p[P_COULOMB + 3], vc, v1),
+            _friction(p[P_VISCOUS + 2], p[P_COULOMB + 4], p[P_COULOMB + 5], vc, v2))
+
+
+@numba.njit(**_NJI)
+def joint_accelerations(p, trig, tv, qd, u0, u1, u2, fx, fy, fz):
+    """Joint accelerations from the kinematics already computed.
+
+    ``trig`` and ``tv`` as returned by :func:`tip_state`, ``qd`` the joint
+    rates (3-tuple), ``u`` the motor torque plus joint friction, ``f`` the
+    force on the tip (base frame).  The arithmetic of
+    :func:`forward_dynamics_kernel`.
+    """
+    phi = basis_values(trig[2], trig[3], trig[4], trig[5])
+    c0, c1, c2 = _cqd(p, qd, phi)
+    g0, g1, g2 = gravity_torque(p, trig, phi)
+    j0, j1, j2 = _jt_f_tv(p, trig, tv, fx, fy, fz)
+    r0 = u0 + j0 - c0 - g0
+    r1 = u1 + j1 - c1 - g1
+    r2 = u2 + j2 - c2 - g2
+    m11, m12, m13, m22, m23, m33 = _mass6(p, phi)
+    # M^{-1} r by the adjugate (one division; M is SPD and well conditioned,
+    # cond(M) ~ 10, so this is as accurate as a factorisation here)
+    a11 = m22 * m33 - m23 * m23
+    a12 = m13 * m23 - m12 * m33
+    a13 = m12 * m23 - m13 * m22
+    a22 = m11 * m33 - m13 * m13
+    a23 = m12 * m13 - m11 * m23
+    a33 = m11 * m22 - m12 * m12
+    inv = 1.0 / (m11 * a11 + m12 * a12 + m13 * a13)
+    return ((a11 * r0 + a12 * r1 + a13 * r2) * inv,
+            (a12 * r0 + a22 * r1 + a23 * r2) * inv,
+            (a13 * r0 + a23 * r1 + a33 * r2) * inv)
 
 
 @numba.njit(**_NJI)
@@ -1173,6 +1277,27 @@ def _link_fwd(p, i, c, s, qdi, st):
     ay = ay + (dwz * px - dwx * pz) + (wz * ux - wx * uz)
     az = az + (dwx * py - dwy * px) + (wx * uy - wy * ux)
     return wx, wy, wz, dwx, dwy, dwz, ax, ay, az
+
+
+@numba.njit(**_NJI)
+def jdot_qd(p, trig, v0, v1, v2):
+    """``Jdot(q, qd) qd`` (3-tuple) from ``trig`` (:func:`_trig6`) and the rates."""
+    c0, s0, c1, s1, c2, s2 = trig
+    w = _link_fwd(p, 0, c0, s0, v0,
+                  (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    w = _link_fwd(p, 1, c1, s1, v1, w)
+    wx, wy, wz, dwx, dwy, dwz, ax, ay, az = _link_fwd(p, 2, c2, s2, v2, w)
+    td = p[P_TIP_D]
+    # tip point r = (0, 0, td): a + dw x r + w x (w x r)
+    ux = wy * td
+    uy = -wx * td
+    ax = ax + dwy * td - wz * uy
+    ay = ay - dwx * td + wz * ux
+    az = az + (wx * uy - wy * ux)
+    ax, ay, az = _rot(c2, s2, p[P_CALPHA + 2], p[P_SALPHA + 2], ax, ay, az)
+    ax, ay, az = _rot(c1, s1, p[P_CALPHA + 1], p[P_SALPHA + 1], ax, ay, az)
+    ax, ay, az = _rot(c0, s0, p[P_CALPHA], p[P_SALPHA], ax, ay, az)
+    return ax, ay, az
 
 
 @numba.njit(**_NJ)
@@ -1209,23 +1334,17 @@ def jacobian_kernel(p, q, out33):
         Output ``d p_tip / d q``, m/rad.
     """
     c0, s0, c1, s1, c2, s2 = _trig6(p, q)
-    x0, y0, z0, x1, y1, z1, x2, y2, z2 = _tip_vectors(p, c0, s0, c1, s1,
-                                                      c2, s2)
-    ca0 = p[P_CALPHA]
-    sa0 = p[P_SALPHA]
-    # column j: e_z x (p - o_{j-1}) in frame j-1, rotated to the base
-    out33[0, 0] = -y0
-    out33[1, 0] = x0
-    out33[2, 0] = 0.0
-    u, v, w = _rot(c0, s0, ca0, sa0, -y1, x1, 0.0)
-    out33[0, 1] = u
-    out33[1, 1] = v
-    out33[2, 1] = w
-    u, v, w = _rot(c1, s1, p[P_CALPHA + 1], p[P_SALPHA + 1], -y2, x2, 0.0)
-    u, v, w = _rot(c0, s0, ca0, sa0, u, v, w)
-    out33[0, 2] = u
-    out33[1, 2] = v
-    out33[2, 2] = w
+    trig = (c0, s0, c1, s1, c2, s2)
+    J = _jacobian9(p, trig, _tip_vectors(p, c0, s0, c1, s1, c2, s2))
+    out33[0, 0] = J[0]
+    out33[0, 1] = J[1]
+    out33[0, 2] = J[2]
+    out33[1, 0] = J[3]
+    out33[1, 1] = J[4]
+    out33[1, 2] = J[5]
+    out33[2, 0] = J[6]
+    out33[2, 1] = J[7]
+    out33[2, 2] = J[8]
 
 
 @numba.njit(**_NJ)
@@ -1241,21 +1360,7 @@ def jdot_qd_kernel(p, q, qd, out3):
     out3 : ndarray (3,)
         Output, m/s^2.
     """
-    c0, s0, c1, s1, c2, s2 = _trig6(p, q)
-    w = _link_fwd(p, 0, c0, s0, qd[0],
-                  (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
-    w = _link_fwd(p, 1, c1, s1, qd[1], w)
-    wx, wy, wz, dwx, dwy, dwz, ax, ay, az = _link_fwd(p, 2, c2, s2, qd[2], w)
-    td = p[P_TIP_D]
-    # tip point r = (0, 0, td): a + dw x r + w x (w x r)
-    ux = wy * td
-    uy = -wx * td
-    ax = ax + dwy * td - wz * uy
-    ay = ay - dwx * td + wz * ux
-    az = az + (wx * uy - wy * ux)
-    ax, ay, az = _rot(c2, s2, p[P_CALPHA + 2], p[P_SALPHA + 2], ax, ay, az)
-    ax, ay, az = _rot(c1, s1, p[P_CALPHA + 1], p[P_SALPHA + 1], ax, ay, az)
-    ax, ay, az = _rot(c0, s0, p[P_CALPHA], p[P_SALPHA], ax, ay, az)
+    ax, ay, az = jdot_qd(p, _trig6(p, q), qd[0], qd[1], qd[2])
     out3[0] = ax
     out3[1] = ay
     out3[2] = az
@@ -1327,7 +1432,7 @@ def gravity_kernel(p, q, out3, ws):
         Scratch.
     """
     trig, phi = _trig_basis(p, q, ws)
-    t0, t1, t2 = _grav(p, trig, phi)
+    t0, t1, t2 = gravity_torque(p, trig, phi)
     out3[0] = t0
     out3[1] = t1
     out3[2] = t2
@@ -1371,26 +1476,17 @@ def forward_dynamics_kernel(p, q, qd, tau, f_tip, qdd_out, ws):
         Scratch.
     """
     # friction first: its branches then carry few live values
-    u0 = tau[0] + _friction_j(p, qd, 0)
-    u1 = tau[1] + _friction_j(p, qd, 1)
-    u2 = tau[2] + _friction_j(p, qd, 2)
+    v0 = qd[0]
+    v1 = qd[1]
+    v2 = qd[2]
+    tf0, tf1, tf2 = joint_friction(p, v0, v1, v2)
+    u0 = tau[0] + tf0
+    u1 = tau[1] + tf1
+    u2 = tau[2] + tf2
     trig, phi = _trig_basis(p, q, ws)
-    c0, c1, c2 = _cqd(p, qd, phi)
-    g0, g1, g2 = _grav(p, trig, phi)
-    j0, j1, j2 = _jt_f(p, trig, f_tip[0], f_tip[1], f_tip[2])
-    r0 = u0 + j0 - c0 - g0
-    r1 = u1 + j1 - c1 - g1
-    r2 = u2 + j2 - c2 - g2
-    m11, m12, m13, m22, m23, m33 = _mass6(p, phi)
-    # M^{-1} r by the adjugate (one division; M is SPD and well conditioned,
-    # cond(M) ~ 10, so this is as accurate as a factorisation here)
-    a11 = m22 * m33 - m23 * m23
-    a12 = m13 * m23 - m12 * m33
-    a13 = m12 * m23 - m13 * m22
-    a22 = m11 * m33 - m13 * m13
-    a23 = m12 * m13 - m11 * m23
-    a33 = m11 * m22 - m12 * m12
-    inv = 1.0 / (m11 * a11 + m12 * a12 + m13 * a13)
-    qdd_out[0] = (a11 * r0 + a12 * r1 + a13 * r2) * inv
-    qdd_out[1] = (a12 * r0 + a22 * r1 + a23 * r2) * inv
-    qdd_out[2] = (a13 * r0 + a23 * r1 + a33 * r2) * inv
+    tv = _tip_vectors(p, trig[0], trig[1], trig[2], trig[3], trig[4], trig[5])
+    a0, a1, a2 = joint_accelerations(p, trig, tv, (v0, v1, v2), u0, u1, u2,
+                      f_tip[0], f_tip[1], f_tip[2])
+    qdd_out[0] = a0
+    qdd_out[1] = a1
+    qdd_out[2] = a2

@@ -12,11 +12,20 @@ the compiled loop :func:`simulate_kernel`:
 
 Nothing runs in the interpreter per step. The log has one row per control
 period, sampled at the start of the period, before the torque is applied.
+
+The loop is fused: the state lives in registers (tuples), each derivative of the
+plant evaluates the trigonometry once for the contact and the dynamics, the
+first RK4 slope reuses the sensor's kinematics and contact force (same instant,
+same state), and the controller reuses them too when its nominal model has the
+plant's kinematic parameters (the perturbation changes only masses and
+inertias). Every reuse is of a value computed by the same operations on the same
+inputs, so the results are those of the separate kernels, bit for bit.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -24,8 +33,10 @@ import numba as nb
 import numpy as np
 
 from . import robot as rb
-from .controllers import Controller, Gains, TaskGeometry, controller_step_kernel
-from .environment import Environment, Plane, StiffnessSchedule, contact_force_kernel, mismatched_plane
+from .controllers import Controller, Gains, TaskGeometry
+from .controllers.base import controller_core
+from .environment import (Environment, Plane, StiffnessSchedule, contact_force, mismatched_plane,
+                          stiffness_kernel)
 from .scenario import Scenario, ScenarioError, fuzzy_systems
 from .trajectory import P_DIR, P_DURATION, P_LENGTH, P_SIZE, P_START, P_T0, R_FORCE, R_POS, R_SIZE, references_kernel
 from .controllers import base as cb
@@ -50,50 +61,84 @@ L_S, L_KFZ, L_UFAC, L_PL = COL["s"], COL["K_fz"], COL["u_fac"], COL["p_learn"]
 L_E, L_N, L_SAT = COL["e_task"], COL["normal"], COL["saturated"]
 
 
-@nb.njit(**JIT)
-def _derivative(rp, ep, k_t, k_v, t, q, qd, tau, qdd, p, v, f, J, rws):
-    """Plant + contact: joint accelerations of the true robot at ``(t, q, qd)``."""
-    rb.fk_kernel(rp, q, p)
-    rb.jacobian_kernel(rp, q, J)
-    for i in range(3):
-        v[i] = J[i, 0] * qd[0] + J[i, 1] * qd[1] + J[i, 2] * qd[2]
-    contact_force_kernel(ep, k_t, k_v, t, p, v, f)
-    rb.forward_dynamics_kernel(rp, q, qd, tau, f, qdd, rws)
+_INLINE = dict(JIT, inline="always")
+
+
+@nb.njit(**_INLINE)
+def _dynamics(rp, trig, tv, qd, tau, f):
+    """Joint accelerations of the true robot once its kinematics and the contact are known.
+
+    ``trig``, ``tv`` from :func:`robot.tip_state`; ``qd``, ``tau`` and the force on the
+    tip ``f`` as 3-tuples. The arithmetic of :func:`robot.forward_dynamics_kernel`.
+    """
+    tf0, tf1, tf2 = rb.joint_friction(rp, qd[0], qd[1], qd[2])
+    return rb.joint_accelerations(rp, trig, tv, qd, tau[0] + tf0, tau[1] + tf1, tau[2] + tf2,
+                                  f[0], f[1], f[2])
+
+
+@nb.njit(**_INLINE)
+def _derivative(rp, ep, k_e, q, qd, tau):
+    """Plant + contact: joint accelerations of the true robot at ``(q, qd)`` (3-tuples).
+
+    ``k_e`` is the environment stiffness at the time of the evaluation. One
+    evaluation of the trigonometry serves the tip position and velocity (the
+    contact) and the dynamics.
+    """
+    trig, tv, J, pv = rb.tip_state(rp, q[0], q[1], q[2], qd[0], qd[1], qd[2])
+    fx, fy, fz, fn = contact_force(ep, k_e, (tv[0], tv[1], tv[2]), pv)
+    return _dynamics(rp, trig, tv, qd, tau, (fx, fy, fz))
+
+
+@nb.njit(**_INLINE)
+def _rk4(rp, ep, k_t, k_v, t, h, q, qd, tau, a1):
+    """One classical RK4 step from ``(q, qd)`` (3-tuples) given its first slope ``a1``.
+
+    ``a1`` is the joint acceleration at ``(t, q, qd)``; returns the new ``(q, qd)``.
+    """
+    hh = 0.5 * h
+    k_mid = stiffness_kernel(ep, k_t, k_v, t + 0.5 * h)
+    # k2 at t + h/2
+    v2 = (qd[0] + hh * a1[0], qd[1] + hh * a1[1], qd[2] + hh * a1[2])
+    a2 = _derivative(rp, ep, k_mid, (q[0] + hh * qd[0], q[1] + hh * qd[1], q[2] + hh * qd[2]),
+                     v2, tau)
+    # k3 at t + h/2
+    v3 = (qd[0] + hh * a2[0], qd[1] + hh * a2[1], qd[2] + hh * a2[2])
+    a3 = _derivative(rp, ep, k_mid, (q[0] + hh * v2[0], q[1] + hh * v2[1], q[2] + hh * v2[2]),
+                     v3, tau)
+    # k4 at t + h
+    v4 = (qd[0] + h * a3[0], qd[1] + h * a3[1], qd[2] + h * a3[2])
+    k_end = stiffness_kernel(ep, k_t, k_v, t + h)
+    a4 = _derivative(rp, ep, k_end, (q[0] + h * v3[0], q[1] + h * v3[1], q[2] + h * v3[2]),
+                     v4, tau)
+    h6 = h / 6.0
+    qn = (q[0] + h6 * (qd[0] + 2.0 * v2[0] + 2.0 * v3[0] + v4[0]),
+          q[1] + h6 * (qd[1] + 2.0 * v2[1] + 2.0 * v3[1] + v4[1]),
+          q[2] + h6 * (qd[2] + 2.0 * v2[2] + 2.0 * v3[2] + v4[2]))
+    qdn = (qd[0] + h6 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0]),
+           qd[1] + h6 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1]),
+           qd[2] + h6 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2]))
+    return qn, qdn
 
 
 @nb.njit(**JIT)
 def rk4_step_kernel(rp, ep, k_t, k_v, t, h, q, qd, tau, sw, rws):
     """One classical RK4 step of ``(q, qd)`` over ``h`` with ``tau`` held; in place.
 
-    ``sw`` is scratch of shape (14, 3).
+    ``sw`` (shape (14, 3)) and ``rws`` (``robot.WS_SIZE + 9``) are scratch the
+    step no longer needs (the state lives in registers); they are kept in the
+    signature for the callers.
     """
-    q0, qd0 = sw[0], sw[1]
-    k1q, k1v, k2q, k2v, k3q, k3v, k4q, k4v = sw[2], sw[3], sw[4], sw[5], sw[6], sw[7], sw[8], sw[9]
-    qs, p, v, f = sw[10], sw[11], sw[12], sw[13]
-    J = rws[rb.WS_SIZE:rb.WS_SIZE + 9].reshape((3, 3))
-    for i in range(3):
-        q0[i] = q[i]
-        qd0[i] = qd[i]
-    _derivative(rp, ep, k_t, k_v, t, q0, qd0, tau, k1v, p, v, f, J, rws)
-    for i in range(3):
-        k1q[i] = qd0[i]
-        qs[i] = q0[i] + 0.5 * h * k1q[i]
-        qd[i] = qd0[i] + 0.5 * h * k1v[i]
-    _derivative(rp, ep, k_t, k_v, t + 0.5 * h, qs, qd, tau, k2v, p, v, f, J, rws)
-    for i in range(3):
-        k2q[i] = qd[i]
-        qs[i] = q0[i] + 0.5 * h * k2q[i]
-        qd[i] = qd0[i] + 0.5 * h * k2v[i]
-    _derivative(rp, ep, k_t, k_v, t + 0.5 * h, qs, qd, tau, k3v, p, v, f, J, rws)
-    for i in range(3):
-        k3q[i] = qd[i]
-        qs[i] = q0[i] + h * k3q[i]
-        qd[i] = qd0[i] + h * k3v[i]
-    _derivative(rp, ep, k_t, k_v, t + h, qs, qd, tau, k4v, p, v, f, J, rws)
-    for i in range(3):
-        k4q[i] = qd[i]
-        q[i] = q0[i] + h / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + k4q[i])
-        qd[i] = qd0[i] + h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i])
+    q3 = (q[0], q[1], q[2])
+    qd3 = (qd[0], qd[1], qd[2])
+    tau3 = (tau[0], tau[1], tau[2])
+    a1 = _derivative(rp, ep, stiffness_kernel(ep, k_t, k_v, t), q3, qd3, tau3)
+    qn, qdn = _rk4(rp, ep, k_t, k_v, t, h, q3, qd3, tau3, a1)
+    q[0] = qn[0]
+    q[1] = qn[1]
+    q[2] = qn[2]
+    qd[0] = qdn[0]
+    qd[1] = qdn[1]
+    qd[2] = qdn[2]
 
 
 @nb.njit(**JIT)
@@ -102,33 +147,41 @@ def simulate_kernel(rp_true, tau_max, limit_torque, ep, k_t, k_v, pp, f_t, f_v,
     """Run ``log.shape[0]`` control periods from ``(q, qd)``; fill ``log`` (see ``SIGNALS``).
 
     ``q`` and ``qd`` end as the final state. Returns nothing; the controller
-    state ``cs`` ends as after the last step.
+    state ``cs`` ends as after the last step. ``cws`` (the controller's scratch)
+    is not used.
     """
     n_steps = log.shape[0]
-    sw = np.zeros((14, 3))  # scratch, allocated once per run
-    rws = np.zeros(rb.WS_SIZE + 9)
-    refs = np.zeros(R_SIZE)
+    refs = np.zeros(R_SIZE)  # scratch, allocated once per run
     tau = np.zeros(3)
-    f_meas = np.zeros(3)
-    p = sw[11]
-    v = sw[12]
-    f = sw[13]
-    J = rws[rb.WS_SIZE:rb.WS_SIZE + 9].reshape((3, 3))
     h = T / substeps
     ns = cs.shape[0]
     n_cent = (ns - cb.S_CENTRES) // 2
+    # The controller's model has the plant's kinematics (the perturbation changes only
+    # masses and inertias): then its tip kinematics at the sampled state are the sensor's,
+    # bit for bit, and are computed once.
+    same_kin = True
+    for i in range(rb.P_TIP_D + 1):
+        a = rp_true[i]
+        b = rp_nom[i]
+        if not (a == b and math.copysign(1.0, a) == math.copysign(1.0, b)):
+            same_kin = False
+    q3 = (q[0], q[1], q[2])
+    qd3 = (qd[0], qd[1], qd[2])
     for k in range(n_steps):
         t = k * T
         # sensors: the true contact force at the sampling instant
-        rb.fk_kernel(rp_true, q, p)
-        rb.jacobian_kernel(rp_true, q, J)
-        for i in range(3):
-            v[i] = J[i, 0] * qd[0] + J[i, 1] * qd[1] + J[i, 2] * qd[2]
-        fn = contact_force_kernel(ep, k_t, k_v, t, p, v, f)
-        for i in range(3):
-            f_meas[i] = -f[i]  # the sensor reads the force the tip exerts on the surface
+        k_e = stiffness_kernel(ep, k_t, k_v, t)
+        kin = rb.tip_state(rp_true, q3[0], q3[1], q3[2], qd3[0], qd3[1], qd3[2])
+        trig, tv, J, pv = kin
+        fcx, fcy, fcz, fn = contact_force(ep, k_e, (tv[0], tv[1], tv[2]), pv)
         references_kernel(pp, f_t, f_v, t, refs)
-        controller_step_kernel(cp, rp_nom, fz, cs, cws, t, q, qd, f_meas, refs, tau)
+        if not same_kin:
+            kin = rb.tip_state(rp_nom, q3[0], q3[1], q3[2], qd3[0], qd3[1], qd3[2])
+        # the sensor reads the force the tip exerts on the surface
+        tau3 = controller_core(cp, rp_nom, fz, cs, q3, qd3, (-fcx, -fcy, -fcz), refs, kin)
+        tau[0] = tau3[0]
+        tau[1] = tau3[1]
+        tau[2] = tau3[2]
         sat = 0.0
         if limit_torque:
             for i in range(3):
@@ -138,28 +191,44 @@ def simulate_kernel(rp_true, tau_max, limit_torque, ep, k_t, k_v, pp, f_t, f_v,
                 elif tau[i] < -tau_max[i]:
                     tau[i] = -tau_max[i]
                     sat = 1.0
-        row = log[k]
-        row[L_T] = t
+        log[k, L_T] = t
         for i in range(3):
-            row[L_Q + i] = q[i]
-            row[L_QD + i] = qd[i]
-            row[L_TAU + i] = tau[i]
-            row[L_P + i] = p[i]
-            row[L_PD + i] = refs[R_POS + i]
-            row[L_FC + i] = f[i]
-            row[L_S + i] = cs[cb.S_S + i]
-            row[L_KFZ + i] = cs[cb.S_KFZ + i]
-            row[L_E + i] = cs[cb.S_E + i]
-            row[L_N + i] = cs[cb.S_NORMAL + i]
-        row[L_FN] = fn
-        row[L_FD] = refs[R_FORCE]
-        row[L_UFAC] = cs[cb.S_UFAC]
-        row[L_PL] = cs[cb.S_P]
-        row[L_SAT] = sat
+            log[k, L_Q + i] = q3[i]
+            log[k, L_QD + i] = qd3[i]
+            log[k, L_TAU + i] = tau[i]
+            log[k, L_PD + i] = refs[R_POS + i]
+            log[k, L_S + i] = cs[cb.S_S + i]
+            log[k, L_KFZ + i] = cs[cb.S_KFZ + i]
+            log[k, L_E + i] = cs[cb.S_E + i]
+            log[k, L_N + i] = cs[cb.S_NORMAL + i]
+        log[k, L_P] = tv[0]
+        log[k, L_P + 1] = tv[1]
+        log[k, L_P + 2] = tv[2]
+        log[k, L_FC] = fcx
+        log[k, L_FC + 1] = fcy
+        log[k, L_FC + 2] = fcz
+        log[k, L_FN] = fn
+        log[k, L_FD] = refs[R_FORCE]
+        log[k, L_UFAC] = cs[cb.S_UFAC]
+        log[k, L_PL] = cs[cb.S_P]
+        log[k, L_SAT] = sat
         for j in range(n_cent):
-            row[N_FIXED_COLS + j] = cs[cb.S_CENTRES + j]
+            log[k, N_FIXED_COLS + j] = cs[cb.S_CENTRES + j]
+        # the plant over the period: the first slope reuses the sensor's kinematics and
+        # contact force (same instant, same state)
+        tau3 = (tau[0], tau[1], tau[2])
+        a1 = _dynamics(rp_true, trig, tv, qd3, tau3, (fcx, fcy, fcz))
         for j in range(substeps):
-            rk4_step_kernel(rp_true, ep, k_t, k_v, t + j * h, h, q, qd, tau, sw, rws)
+            tj = t + j * h
+            if j > 0:
+                a1 = _derivative(rp_true, ep, stiffness_kernel(ep, k_t, k_v, tj), q3, qd3, tau3)
+            q3, qd3 = _rk4(rp_true, ep, k_t, k_v, tj, h, q3, qd3, tau3, a1)
+    q[0] = q3[0]
+    q[1] = q3[1]
+    q[2] = q3[2]
+    qd[0] = qd3[0]
+    qd[1] = qd3[1]
+    qd[2] = qd3[2]
 
 
 # ---------------------------------------------------------------------------------------
@@ -314,10 +383,13 @@ def simulate(scenario: Scenario, *, controller: str | None = None, system: Syste
     q = system.q0.copy()
     qd = system.qd0.copy()
     env = system.environment
+    # everything the kernel needs is built before the timer starts (the plant's packed
+    # parameters are a lazy property: their identification takes milliseconds)
+    args = (system.plant.params, np.asarray(system.plant.tau_max, float), pl["torque_limits"],
+            env.packed(), env.stiffness.times, env.stiffness.values, system.path,
+            system.force_times, system.force_values, ctrl.cp, ctrl.rp, ctrl.fz, ctrl.cs,
+            ctrl.ws, scenario.control_period, scenario["rk4_substeps"], q, qd, log)
     t0 = time.perf_counter()
-    simulate_kernel(system.plant.params, np.asarray(system.plant.tau_max, float), pl["torque_limits"],
-                    env.packed(), env.stiffness.times, env.stiffness.values, system.path,
-                    system.force_times, system.force_values, ctrl.cp, ctrl.rp, ctrl.fz, ctrl.cs,
-                    ctrl.ws, scenario.control_period, scenario["rk4_substeps"], q, qd, log)
+    simulate_kernel(*args)
     wall = time.perf_counter() - t0
     return Result(log, system, wall)

@@ -1,7 +1,7 @@
 """The controller of Figure 1, wired: task frame, outer loop, impedance law, robust term.
 
-One compiled step, :func:`controller_step_kernel`, serves every controller of
-the package; which blocks are active is data (``C_ROBUST``, ``C_FAC``):
+One compiled step serves every controller of the package; which blocks are
+active is data (``C_ROBUST``, ``C_FAC``):
 
 ============  ==========================  =====================
 name          inner robust term (7)-(8)   outer loop (9)-(13)
@@ -15,6 +15,11 @@ smc-bl        boundary layer, ``sat``     FMRLC
 
 :class:`Controller` is the deployable object: gains and state, ``reset()``,
 and ``step(t, q, qd, f_meas, refs) -> tau``, one call per control period.
+
+The step is :func:`controller_core` (scalars and tuples in, torques out); its
+entry points are :func:`controller_step_kernel` (separate arrays),
+:func:`controller_step_packed` (the one buffer of :class:`Controller`) and the
+simulator's loop, which calls the core directly.
 """
 
 from __future__ import annotations
@@ -25,11 +30,11 @@ import numba as nb
 import numpy as np
 
 from .. import robot as rb
-from ..taskframe import ESTIMATED, NORMAL_MODES, estimate_normal_kernel, task_frame_kernel
+from ..taskframe import ESTIMATED, NORMAL_MODES, estimate_normal_scalar, task_frame_rows
 from ..trajectory import R_ACC, R_FORCE, R_FORCE_RATE, R_POS, R_SIZE, R_VEL
-from .fac import SECOND_INPUTS, fac_step_kernel
-from .fsmc import ROBUST_BOUNDARY_LAYER, ROBUST_FUZZY, ROBUST_NONE, robust_term_kernel
-from .impedance import impedance_error_kernel, inverse_dynamics_torque_kernel
+from .fac import SECOND_INPUTS, fac_step_flat
+from .fsmc import ROBUST_BOUNDARY_LAYER, ROBUST_FUZZY, ROBUST_NONE, robust_term_1
+from .impedance import impedance_error_1, inverse_dynamics_torque
 from .._jit import JIT
 
 CONTROLLERS = {
@@ -87,6 +92,8 @@ S_INT_DE = 24  # 3 integral of the velocity error, m (used along a re-sampled re
 S_CENTRES = 27  # n_l1 * n_l2 FLC centres C_ij, then the same number of previous activations
 
 # ---- workspace (ws) ------------------------------------------------------------------
+# The layout of the former array-based step; the step now keeps these intermediates in
+# registers and does not write ws (kept: workspace_size() still sizes Controller.ws).
 W_P, W_V, W_JDQ, W_G, W_X, W_XD, W_XR, W_XDR, W_XDDR = 0, 3, 6, 9, 12, 15, 18, 21, 24
 W_FE, W_E, W_XDDS, W_FT, W_T1, W_T2, W_PREF, W_VREF = 27, 30, 33, 36, 39, 42, 45, 48
 W_J, W_H, W_R = 51, 60, 69
@@ -95,6 +102,159 @@ W_ROBOT = 78
 
 def _state_size(n_flc):
     return S_CENTRES + 2 * n_flc
+
+
+# Implementation note. Every callee of controller_core is inlined, by numba
+# (``inline="always"``: the fuzzy look-ups, the FAC step, the robust term, the normal
+# estimate) or by LLVM (the small scalar helpers). A call left in the function would
+# keep an exception-propagation exit, and numba's reference-count pruning then fails
+# for every array argument: two atomic operations per array per step. For the same
+# reason each array's last use is unconditional (robust_term_1 evaluates Table 1 in
+# every mode). The core itself is inlined into its callers (the three entry points),
+# which saves passing ~40 scalars per step. Check: the callers' inspect_llvm() has no
+# NRT_incref / NRT_decref left but at their entry and exit.
+@nb.njit(inline="always", **JIT)
+def controller_core(cp, rp, fz, cs, q, qd, f_meas, refs, kin):
+    """One control period on scalars: the arithmetic of :func:`controller_step_kernel`.
+
+    Parameters
+    ----------
+    cp, rp, fz, cs : float64 arrays
+        As in :func:`controller_step_kernel` (``cs`` updated in place).
+    q, qd, f_meas : 3-tuples of float
+        Measured joint positions (rad), velocities (rad/s) and force (N).
+    refs : (R_SIZE,) float64
+        Path and force references.
+    kin : tuple
+        The nominal model's tip kinematics at ``(q, qd)``:
+        ``robot.tip_state(rp, *q, *qd)`` (``trig, tip vectors, J, tip velocity``).
+
+    Returns
+    -------
+    3-tuple of float
+        Joint torques, N m.
+    """
+    trig, tv, J, v = kin
+    # the two dynamic terms equation (14) keeps (diagonal inertia, gravity) and Jdot qd
+    phi = rb.basis_values(trig[2], trig[3], trig[4], trig[5])
+    h11, h22, h33 = rb.mass_diagonal(rp, phi)
+    g = rb.gravity_torque(rp, trig, phi)
+    jdq = rb.jdot_qd(rp, trig, qd[0], qd[1], qd[2])
+    p0, p1, p2 = tv[0], tv[1], tv[2]
+    v0, v1, v2 = v
+    f0, f1, f2 = f_meas
+
+    # task frame (section 2): x1 = inward normal, known or estimated from the force
+    if int(cp[C_NORMAL_MODE]) == ESTIMATED:
+        n0, n1, n2 = estimate_normal_scalar(f0, f1, f2, v0, v1, v2, cp[C_MU], cp[C_VEPS],
+                                            cp[C_FMIN], cs[S_NORMAL], cs[S_NORMAL + 1],
+                                            cs[S_NORMAL + 2])
+    else:
+        n0 = -cp[C_TRUE_N]
+        n1 = -cp[C_TRUE_N + 1]
+        n2 = -cp[C_TRUE_N + 2]
+    cs[S_NORMAL] = n0
+    cs[S_NORMAL + 1] = n1
+    cs[S_NORMAL + 2] = n2
+    R = task_frame_rows(n0, n1, n2, cp[C_PATH_D], cp[C_PATH_D + 1], cp[C_PATH_D + 2])
+
+    # references: the path on the planned plane, pressed in along the planned normal by
+    # f_d (1/k_nominal + 1/Kd1) so that the nominal surface would give exactly f_d
+    depth = 1.0 / cp[C_KNOM] + 1.0 / cp[C_KD]
+    fd = refs[R_FORCE]
+    fdr = refs[R_FORCE_RATE]
+    pr0 = refs[R_POS] - cp[C_PLAN_N] * fd * depth
+    pr1 = refs[R_POS + 1] - cp[C_PLAN_N + 1] * fd * depth
+    pr2 = refs[R_POS + 2] - cp[C_PLAN_N + 2] * fd * depth
+    vr0 = refs[R_VEL] - cp[C_PLAN_N] * fdr * depth
+    vr1 = refs[R_VEL + 1] - cp[C_PLAN_N + 1] * fdr * depth
+    vr2 = refs[R_VEL + 2] - cp[C_PLAN_N + 2] * fdr * depth
+    x = (R[0] * p0 + R[1] * p1 + R[2] * p2,
+         R[3] * p0 + R[4] * p1 + R[5] * p2,
+         R[6] * p0 + R[7] * p1 + R[8] * p2)
+    xd = (R[0] * v0 + R[1] * v1 + R[2] * v2,
+          R[3] * v0 + R[4] * v1 + R[5] * v2,
+          R[6] * v0 + R[7] * v1 + R[8] * v2)
+    fe = (R[0] * f0 + R[1] * f1 + R[2] * f2,
+          R[3] * f0 + R[4] * f1 + R[5] * f2,
+          R[6] * f0 + R[7] * f1 + R[8] * f2)
+    # x1 takes the pressed-in reference; x2, x3 the path itself
+    xr0 = R[0] * pr0 + R[1] * pr1 + R[2] * pr2
+    xdr0 = R[0] * vr0 + R[1] * vr1 + R[2] * vr2
+    a0, a1, a2 = refs[R_POS], refs[R_POS + 1], refs[R_POS + 2]
+    xr1 = R[3] * a0 + R[4] * a1 + R[5] * a2
+    xr2 = R[6] * a0 + R[7] * a1 + R[8] * a2
+    a0, a1, a2 = refs[R_VEL], refs[R_VEL + 1], refs[R_VEL + 2]
+    xdr1 = R[3] * a0 + R[4] * a1 + R[5] * a2
+    xdr2 = R[6] * a0 + R[7] * a1 + R[8] * a2
+    a0, a1, a2 = refs[R_ACC], refs[R_ACC + 1], refs[R_ACC + 2]
+    xddr0 = R[0] * a0 + R[1] * a1 + R[2] * a2
+    xddr1 = R[3] * a0 + R[4] * a1 + R[5] * a2
+    xddr2 = R[6] * a0 + R[7] * a1 + R[8] * a2
+    cs[S_FN] = fe[0]
+    cs[S_FD] = fd
+
+    # outer loop (section 3.2): x_c = x + u_FAC along x1 (12), held over the period
+    fac = cp[C_FAC] > 0.0
+    if fac:
+        nl2 = int(fz[F_NL2])
+        nl = int(fz[F_NL1]) * nl2
+        e_f = fd - fe[0]
+        u, pch = fac_step_flat(
+            e_f, cs[S_EF_PREV], cs[S_HAS_PREV] > 0.0, int(cp[C_SECOND]), cp[C_T],
+            fz, int(fz[F_OI_C1]), int(fz[F_OI_C2]), int(fz[F_OI_CENT]), int(fz[F_NI1]),
+            int(fz[F_NI2]), (cp[C_INV_SCALES], cp[C_INV_SCALES + 1], cp[C_INV_SCALES + 2]),
+            int(fz[F_OL_C1]), int(fz[F_OL_C2]), int(fz[F_NL1]), nl2,
+            (cp[C_FLC_SCALES], cp[C_FLC_SCALES + 1], cp[C_FLC_SCALES + 2]),
+            int(cp[C_CONJ_MIN]), cs, S_CENTRES, S_CENTRES + nl)
+        cs[S_UFAC] = u
+        cs[S_P] = pch
+        cs[S_EF_PREV] = e_f
+        cs[S_HAS_PREV] = 1.0
+        xr0 = x[0] + u
+        xdr0 = 0.0
+        xddr0 = 0.0
+
+    # inner loop (section 3.1): integrals of (3), sliding variable, reference acceleration
+    T = cp[C_T]
+    cs[S_INT_F] += fe[0] * T
+    cs[S_INT_F + 1] += fe[1] * T
+    cs[S_INT_F + 2] += fe[2] * T
+    cs[S_INT_E] += (x[0] - xr0) * T
+    cs[S_INT_E + 1] += (x[1] - xr1) * T
+    cs[S_INT_E + 2] += (x[2] - xr2) * T
+    cs[S_INT_DE] += (xd[0] - xdr0) * T
+    cs[S_INT_DE + 1] += (xd[1] - xdr1) * T
+    cs[S_INT_DE + 2] += (xd[2] - xdr2) * T
+    e0, s0, xdds0 = impedance_error_1(cp[C_MD], cp[C_BD], cp[C_KD], x[0], xd[0], xr0, xdr0,
+                                      xddr0, fe[0], cs[S_INT_F], cs[S_INT_E], cs[S_INT_DE],
+                                      fac)
+    e1, s1, xdds1 = impedance_error_1(cp[C_MD + 1], cp[C_BD + 1], cp[C_KD + 1], x[1], xd[1],
+                                      xr1, xdr1, xddr1, fe[1], cs[S_INT_F + 1],
+                                      cs[S_INT_E + 1], cs[S_INT_DE + 1], False)
+    e2, s2, xdds2 = impedance_error_1(cp[C_MD + 2], cp[C_BD + 2], cp[C_KD + 2], x[2], xd[2],
+                                      xr2, xdr2, xddr2, fe[2], cs[S_INT_F + 2],
+                                      cs[S_INT_E + 2], cs[S_INT_DE + 2], False)
+    cs[S_E] = e0
+    cs[S_E + 1] = e1
+    cs[S_E + 2] = e2
+    cs[S_S] = s0
+    cs[S_S + 1] = s1
+    cs[S_S + 2] = s2
+    # robust term (7)-(8), Table 1
+    mode = int(cp[C_ROBUST])
+    ns = int(fz[F_NS])
+    oc = int(fz[F_OS_CORES])
+    oz = int(fz[F_OS_CENT])
+    k0 = robust_term_1(mode, s0, cp[C_PHI], cp[C_KV], fz, oc, oz, ns)
+    k1 = robust_term_1(mode, s1, cp[C_PHI + 1], cp[C_KV + 1], fz, oc, oz, ns)
+    k2 = robust_term_1(mode, s2, cp[C_PHI + 2], cp[C_KV + 2], fz, oc, oz, ns)
+    cs[S_KFZ] = k0
+    cs[S_KFZ + 1] = k1
+    cs[S_KFZ + 2] = k2
+    # equation (4): u = H xdd_s + h + f_e - K_fz, in joint space as in (14)
+    return inverse_dynamics_torque(h11, h22, h33, g, J, R, (xdds0, xdds1, xdds2), jdq,
+                                   (fe[0] - k0, fe[1] - k1, fe[2] - k2))
 
 
 @nb.njit(**JIT)
@@ -112,7 +272,8 @@ def controller_step_kernel(cp, rp, fz, cs, ws, t, q, qd, f_meas, refs, tau_out):
     cs : float64 array
         Controller state (``S_*``), updated in place.
     ws : float64 array
-        Scratch, see :func:`workspace_size`.
+        Scratch of :func:`workspace_size` (not written: the step keeps its
+        intermediates in registers; kept in the signature for the callers).
     t : float
         Time, s.
     q, qd : (3,) float64
@@ -124,136 +285,45 @@ def controller_step_kernel(cp, rp, fz, cs, ws, t, q, qd, f_meas, refs, tau_out):
     tau_out : (3,) float64
         Output joint torques, N m.
     """
-    p = ws[W_P:W_P + 3]
-    v = ws[W_V:W_V + 3]
-    jdq = ws[W_JDQ:W_JDQ + 3]
-    g = ws[W_G:W_G + 3]
-    x = ws[W_X:W_X + 3]
-    xd = ws[W_XD:W_XD + 3]
-    x_r = ws[W_XR:W_XR + 3]
-    xd_r = ws[W_XDR:W_XDR + 3]
-    xdd_r = ws[W_XDDR:W_XDDR + 3]
-    fe = ws[W_FE:W_FE + 3]
-    e = ws[W_E:W_E + 3]
-    xdd_s = ws[W_XDDS:W_XDDS + 3]
-    ftask = ws[W_FT:W_FT + 3]
-    t1 = ws[W_T1:W_T1 + 3]
-    t2 = ws[W_T2:W_T2 + 3]
-    pref = ws[W_PREF:W_PREF + 3]
-    vref = ws[W_VREF:W_VREF + 3]
-    J = ws[W_J:W_J + 9].reshape((3, 3))
-    H = ws[W_H:W_H + 9].reshape((3, 3))
-    R = ws[W_R:W_R + 9].reshape((3, 3))
-    rws = ws[W_ROBOT:W_ROBOT + rb.WS_SIZE]
+    q3 = (q[0], q[1], q[2])
+    qd3 = (qd[0], qd[1], qd[2])
+    kin = rb.tip_state(rp, q3[0], q3[1], q3[2], qd3[0], qd3[1], qd3[2])
+    tau = controller_core(cp, rp, fz, cs, q3, qd3, (f_meas[0], f_meas[1], f_meas[2]), refs,
+                          kin)
+    tau_out[0] = tau[0]
+    tau_out[1] = tau[1]
+    tau_out[2] = tau[2]
 
-    # nominal kinematics and the two dynamic terms equation (14) keeps
-    rb.fk_kernel(rp, q, p)
-    rb.jacobian_kernel(rp, q, J)
-    for i in range(3):
-        v[i] = J[i, 0] * qd[0] + J[i, 1] * qd[1] + J[i, 2] * qd[2]
-    rb.jdot_qd_kernel(rp, q, qd, jdq)
-    rb.mass_matrix_kernel(rp, q, H, rws)
-    rb.gravity_kernel(rp, q, g, rws)
 
-    # task frame (section 2): x1 = inward normal, known or estimated from the force
-    n_in = cs[S_NORMAL:S_NORMAL + 3]
-    if int(cp[C_NORMAL_MODE]) == ESTIMATED:
-        estimate_normal_kernel(f_meas, v, cp[C_MU], cp[C_VEPS], cp[C_FMIN], n_in)
-    else:
-        for i in range(3):
-            n_in[i] = -cp[C_TRUE_N + i]
-    task_frame_kernel(n_in, cp[C_PATH_D:C_PATH_D + 3], R)
+# ---- one buffer for the deployable step (Controller.step) ------------------------------
+# Controller.step passes one array instead of five: numba's dispatch costs ~0.15 us per
+# array argument. The buffer holds a header of offsets, then cp, rp, fz, cs and tau.
+M_CP, M_RP, M_FZ, M_CS, M_TAU = 0, 1, 2, 3, 4  # header: offsets of the parts
+M_HEADER = 5
 
-    # references: the path on the planned plane, pressed in along the planned normal by
-    # f_d (1/k_nominal + 1/Kd1) so that the nominal surface would give exactly f_d
-    depth = 1.0 / cp[C_KNOM] + 1.0 / cp[C_KD]
-    fd = refs[R_FORCE]
-    for i in range(3):
-        pref[i] = refs[R_POS + i] - cp[C_PLAN_N + i] * fd * depth
-        vref[i] = refs[R_VEL + i] - cp[C_PLAN_N + i] * refs[R_FORCE_RATE] * depth
-    for i in range(3):
-        x[i] = R[i, 0] * p[0] + R[i, 1] * p[1] + R[i, 2] * p[2]
-        xd[i] = R[i, 0] * v[0] + R[i, 1] * v[1] + R[i, 2] * v[2]
-        fe[i] = R[i, 0] * f_meas[0] + R[i, 1] * f_meas[1] + R[i, 2] * f_meas[2]
-    # x1 takes the pressed-in reference; x2, x3 the path itself
-    x_r[0] = R[0, 0] * pref[0] + R[0, 1] * pref[1] + R[0, 2] * pref[2]
-    xd_r[0] = R[0, 0] * vref[0] + R[0, 1] * vref[1] + R[0, 2] * vref[2]
-    for i in range(1, 3):
-        x_r[i] = R[i, 0] * refs[R_POS] + R[i, 1] * refs[R_POS + 1] + R[i, 2] * refs[R_POS + 2]
-        xd_r[i] = R[i, 0] * refs[R_VEL] + R[i, 1] * refs[R_VEL + 1] + R[i, 2] * refs[R_VEL + 2]
-    for i in range(3):
-        xdd_r[i] = (R[i, 0] * refs[R_ACC] + R[i, 1] * refs[R_ACC + 1]
-                    + R[i, 2] * refs[R_ACC + 2])
-    cs[S_FN] = fe[0]
-    cs[S_FD] = fd
 
-    # outer loop (section 3.2): x_c = x + u_FAC along x1 (12), held over the period
-    if cp[C_FAC] > 0.0:
-        ns = int(fz[F_NS])
-        ni1 = int(fz[F_NI1])
-        ni2 = int(fz[F_NI2])
-        nl1 = int(fz[F_NL1])
-        nl2 = int(fz[F_NL2])
-        o = int(fz[F_OI_C1])
-        inv_c1 = fz[o:o + 2 * ni1].reshape((ni1, 2))
-        o = int(fz[F_OI_C2])
-        inv_c2 = fz[o:o + 2 * ni2].reshape((ni2, 2))
-        o = int(fz[F_OI_CENT])
-        inv_cent = fz[o:o + ni1 * ni2].reshape((ni1, ni2))
-        o = int(fz[F_OL_C1])
-        flc_c1 = fz[o:o + 2 * nl1].reshape((nl1, 2))
-        o = int(fz[F_OL_C2])
-        flc_c2 = fz[o:o + 2 * nl2].reshape((nl2, 2))
-        nl = nl1 * nl2
-        centres = cs[S_CENTRES:S_CENTRES + nl].reshape((nl1, nl2))
-        act_prev = cs[S_CENTRES + nl:S_CENTRES + 2 * nl].reshape((nl1, nl2))
-        o = W_ROBOT + rb.WS_SIZE
-        nmax = max(ns, max(max(ni1, ni2), max(nl1, nl2)))
-        mu1 = ws[o:o + nmax]
-        mu2 = ws[o + nmax:o + 2 * nmax]
-        o += 2 * nmax
-        act = ws[o:o + nl].reshape((nl1, nl2))
-        o += nl
-        inv_act = ws[o:o + ni1 * ni2].reshape((ni1, ni2))
-        e_f = fd - fe[0]
-        u, pch = fac_step_kernel(e_f, cs[S_EF_PREV], cs[S_HAS_PREV] > 0.0, int(cp[C_SECOND]),
-                                 cp[C_T], inv_c1, inv_c2, inv_cent, cp[C_INV_SCALES:C_INV_SCALES + 3],
-                                 flc_c1, flc_c2, centres, cp[C_FLC_SCALES:C_FLC_SCALES + 3],
-                                 int(cp[C_CONJ_MIN]), act_prev, act, mu1, mu2, inv_act)
-        cs[S_UFAC] = u
-        cs[S_P] = pch
-        cs[S_EF_PREV] = e_f
-        cs[S_HAS_PREV] = 1.0
-        x_r[0] = x[0] + u
-        xd_r[0] = 0.0
-        xdd_r[0] = 0.0
+@nb.njit(**JIT)
+def controller_step_packed(mem, t, q, qd, f_meas, refs):
+    """:func:`controller_step_kernel` on the :class:`Controller` buffer.
 
-    # inner loop (section 3.1): integrals of (3), sliding variable, reference acceleration
-    T = cp[C_T]
-    for i in range(3):
-        cs[S_INT_F + i] += fe[i] * T
-        cs[S_INT_E + i] += (x[i] - x_r[i]) * T
-        cs[S_INT_DE + i] += (xd[i] - xd_r[i]) * T
-    n_held = 1 if cp[C_FAC] > 0.0 else 0
-    impedance_error_kernel(cp[C_MD:C_MD + 3], cp[C_BD:C_BD + 3], cp[C_KD:C_KD + 3], x, xd,
-                           x_r, xd_r, xdd_r, fe, cs[S_INT_F:S_INT_F + 3],
-                           cs[S_INT_E:S_INT_E + 3], cs[S_INT_DE:S_INT_DE + 3], n_held, e,
-                           cs[S_S:S_S + 3], xdd_s)
-    for i in range(3):
-        cs[S_E + i] = e[i]
-    kfz = cs[S_KFZ:S_KFZ + 3]
-    ns = int(fz[F_NS])
-    o = int(fz[F_OS_CORES])
-    s_cores = fz[o:o + 2 * ns].reshape((ns, 2))
-    o = int(fz[F_OS_CENT])
-    s_cent = fz[o:o + ns]
-    o = W_ROBOT + rb.WS_SIZE
-    robust_term_kernel(int(cp[C_ROBUST]), cs[S_S:S_S + 3], cp[C_PHI:C_PHI + 3],
-                       cp[C_KV:C_KV + 3], s_cores, s_cent, ws[o:o + ns], kfz)
-    # equation (4): u = H xdd_s + h + f_e - K_fz, in joint space as in (14)
-    for i in range(3):
-        ftask[i] = fe[i] - kfz[i]
-    inverse_dynamics_torque_kernel(H, g, J, R, xdd_s, jdq, ftask, t1, t2, tau_out)
+    ``mem`` starts with the offsets ``M_CP .. M_TAU`` of the parts ``cp, rp, fz,
+    cs, tau``; the torques are written to its ``tau`` part. The other arguments
+    are those of :func:`controller_step_kernel`.
+    """
+    o_cp = int(mem[M_CP])
+    o_rp = int(mem[M_RP])
+    o_fz = int(mem[M_FZ])
+    o_cs = int(mem[M_CS])
+    o_tau = int(mem[M_TAU])
+    rp = mem[o_rp:o_fz]
+    q3 = (q[0], q[1], q[2])
+    qd3 = (qd[0], qd[1], qd[2])
+    kin = rb.tip_state(rp, q3[0], q3[1], q3[2], qd3[0], qd3[1], qd3[2])
+    tau = controller_core(mem[o_cp:o_rp], rp, mem[o_fz:o_cs], mem[o_cs:o_tau], q3, qd3,
+                          (f_meas[0], f_meas[1], f_meas[2]), refs, kin)
+    mem[o_tau] = tau[0]
+    mem[o_tau + 1] = tau[1]
+    mem[o_tau + 2] = tau[2]
 
 
 def pack_fuzzy(fsmc, inverse_model, flc):
@@ -422,15 +492,37 @@ class Controller:
         cp[C_INV_SCALES:C_INV_SCALES + 3] = (*inv.input_scales, inv.output_scale)
         cp[C_FLC_SCALES:C_FLC_SCALES + 3] = (*flc.input_scales, flc.output_scale)
         cp[C_CONJ_MIN] = 1.0 if flc.conj_min else 0.0
-        self.cp = cp
-        self.rp = nominal.params
-        self.fz, self._centres0 = pack_fuzzy(fuzzy["fsmc"], fuzzy["inverse_model"], fuzzy["flc"])
+        fz, self._centres0 = pack_fuzzy(fuzzy["fsmc"], fuzzy["inverse_model"], fuzzy["flc"])
         self.n_centres = self._centres0.size
         self.centres_shape = self._centres0.shape
-        self.cs = np.zeros(_state_size(self.n_centres))
+        # cp, rp, fz, cs and tau are views of one buffer: step() passes one array
+        parts = [cp, nominal.params, fz, np.zeros(_state_size(self.n_centres)), np.zeros(3)]
+        offsets = M_HEADER + np.cumsum([0] + [a.size for a in parts])
+        self._mem = np.zeros(offsets[-1])
+        self._mem[:M_HEADER] = offsets[:M_HEADER]
+        for a, lo, hi in zip(parts, offsets[:-1], offsets[1:]):
+            self._mem[lo:hi] = a
+        self._bind()
         self.ws = np.zeros(workspace_size(self.fz))
-        self.tau = np.zeros(3)
         self.reset()
+
+    _VIEWS = ("cp", "rp", "fz", "cs", "tau")
+
+    def _bind(self):
+        """(Re)make ``cp``, ``rp``, ``fz``, ``cs``, ``tau`` as views of the buffer."""
+        o = [int(x) for x in self._mem[:M_HEADER]] + [self._mem.size]
+        for k, name in enumerate(self._VIEWS):
+            setattr(self, name, self._mem[o[k]:o[k + 1]])
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        for name in self._VIEWS:
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._bind()  # copies and pickles keep the views on the buffer
 
     def reset(self):
         """Zero the integrals and the outer loop; restore the initial FLC centres."""
@@ -459,8 +551,7 @@ class Controller:
             The torque, written into and returned as ``self.tau`` (reused:
             copy it to keep it).
         """
-        controller_step_kernel(self.cp, self.rp, self.fz, self.cs, self.ws, t, q, qd,
-                               f_meas, refs, self.tau)
+        controller_step_packed(self._mem, t, q, qd, f_meas, refs)
         return self.tau
 
     @property

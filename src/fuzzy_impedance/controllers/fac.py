@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numba as nb
 
-from ..fuzzy import ts2_kernel
+from ..fuzzy import ts2_flat, ts2_kernel
 from .._jit import JIT
 
 SECOND_INPUT_DIFFERENCE = 0
@@ -91,4 +91,50 @@ def fac_step_kernel(e_f, e_f_prev, has_prev, second_input, T,
     for i in range(n1):
         for j in range(n2):
             act_prev[i, j] = act[i, j]
+    return u, p
+
+
+@nb.njit(inline="always", **JIT)
+def fac_step_flat(e_f, e_f_prev, has_prev, second_input, T, fz, o_inv1, o_inv2, o_inv_cent,
+                  ni1, ni2, inv_scales, o_flc1, o_flc2, nl1, nl2, flc_scales, conj_min,
+                  cs, o_centres, o_act):
+    """:func:`fac_step_kernel` over the controller's packed arrays (same arithmetic).
+
+    The partitions and the inverse model's singletons are read from ``fz`` at
+    the given offsets (flat layout of :func:`~fuzzy_impedance.fuzzy.ts2_flat`),
+    the FLC centres ``C_ij`` and the previous activations are
+    ``cs[o_centres:o_centres + nl1 nl2]`` and ``cs[o_act:o_act + nl1 nl2]``
+    (row-major), both updated in place. ``inv_scales`` and ``flc_scales`` are
+    3-tuples. No scratch is written. Inlined into the caller (see the note in
+    :mod:`.base`).
+
+    Returns
+    -------
+    (u_fac, p) : (float, float)
+        FLC output (m) and the centre change applied at this step.
+    """
+    if not has_prev:
+        de = 0.0
+    elif second_input == SECOND_INPUT_AREA:
+        de = 0.5 * (e_f + e_f_prev) * T
+    else:
+        de = e_f - e_f_prev
+    p = 0.0
+    nl = nl1 * nl2
+    if has_prev:
+        p = ts2_flat(fz, o_inv1, ni1, fz, o_inv2, ni2, fz, o_inv_cent, inv_scales[0],
+                     inv_scales[1], inv_scales[2], conj_min, e_f, de)[0]
+        for i in range(nl):
+            if cs[o_act + i] > 0.0:
+                cs[o_centres + i] += p
+    u, k1, h1, k2, h2, w00, w01, w10, w11, fill = ts2_flat(
+        fz, o_flc1, nl1, fz, o_flc2, nl2, cs, o_centres, flc_scales[0], flc_scales[1],
+        flc_scales[2], conj_min, e_f, de)
+    # the activations at kT become the previous ones (the (k, k) rule wins ties)
+    for i in range(nl):
+        cs[o_act + i] = fill
+    cs[o_act + h1 * nl2 + h2] = w11
+    cs[o_act + h1 * nl2 + k2] = w10
+    cs[o_act + k1 * nl2 + h2] = w01
+    cs[o_act + k1 * nl2 + k2] = w00
     return u, p

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numba as nb
 
-from ..fuzzy import ts1_kernel
+from ..fuzzy import ts1_flat, ts1_kernel
 from .._jit import JIT
 
 ROBUST_NONE = 0
@@ -61,3 +61,22 @@ def robust_term_kernel(mode, s, phi, Kv, cores, centres, mu_ws, k_out):
             k_out[i] = Kv[i] * ts1_kernel(cores, centres, 1.0, 1.0, sat(s[i] / phi[i]), mu_ws)
         else:
             k_out[i] = Kv[i] * sat(s[i] / phi[i])
+
+
+@nb.njit(inline="always", **JIT)
+def robust_term_1(mode, s, phi, Kv, fz, o_cores, o_centres, n):
+    """One direction of :func:`robust_term_kernel` (scalars), Table 1 read from ``fz``.
+
+    ``fz[o_cores:o_cores + 2 n]`` holds the partition cores and
+    ``fz[o_centres:o_centres + n]`` the singletons (flat layout of
+    :func:`~fuzzy_impedance.fuzzy.ts1_flat`). Returns ``K_fz`` for this direction, N.
+    Inlined into the caller (see the note in :mod:`.base`).
+    """
+    x = sat(s / phi)
+    # evaluated whatever the mode: the table is then read on one path only
+    u = ts1_flat(fz, o_cores, o_centres, n, 1.0, 1.0, x)
+    if mode == ROBUST_NONE:
+        return 0.0
+    if mode == ROBUST_FUZZY:
+        return Kv * u
+    return Kv * x

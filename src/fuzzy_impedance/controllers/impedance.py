@@ -15,6 +15,19 @@ from .._jit import JIT
 
 
 @nb.njit(**JIT)
+def impedance_error_1(Md, Bd, Kd, x, xd, x_r, xd_r, xdd_r, f_e, int_f, int_e, int_de, held):
+    """One direction of :func:`impedance_error_kernel` (scalars); returns ``(e, s, xdd_s)``.
+
+    ``held`` is true for a direction whose reference is re-sampled every period.
+    """
+    e = x - x_r
+    de = xd - xd_r
+    e_damp = int_de if held else e
+    return (e, de + (Bd * e_damp + int_f + Kd * int_e) / Md,
+            xdd_r - (Bd * de + Kd * e + f_e) / Md)
+
+
+@nb.njit(**JIT)
 def impedance_error_kernel(Md, Bd, Kd, x, xd, x_r, xd_r, xdd_r, f_e, int_f, int_e, int_de, n_held,
                            e_out, s_out, xdd_s_out):
     """Sliding variable (3) and reference acceleration (time derivative of 6).
@@ -55,12 +68,45 @@ def impedance_error_kernel(Md, Bd, Kd, x, xd, x_r, xd_r, xdd_r, f_e, int_f, int_
         Outputs: ``e`` (m), ``s`` (m/s), ``xdd_s`` (m/s^2).
     """
     for i in range(3):
-        e = x[i] - x_r[i]
-        de = xd[i] - xd_r[i]
-        e_damp = int_de[i] if i < n_held else e
+        e, s, xdd_s = impedance_error_1(Md[i], Bd[i], Kd[i], x[i], xd[i], x_r[i], xd_r[i],
+                                        xdd_r[i], f_e[i], int_f[i], int_e[i], int_de[i],
+                                        i < n_held)
         e_out[i] = e
-        s_out[i] = de + (Bd[i] * e_damp + int_f[i] + Kd[i] * int_e[i]) / Md[i]
-        xdd_s_out[i] = xdd_r[i] - (Bd[i] * de + Kd[i] * e + f_e[i]) / Md[i]
+        s_out[i] = s
+        xdd_s_out[i] = xdd_s
+
+
+@nb.njit(**JIT)
+def inverse_dynamics_torque(H11, H22, H33, g, J, R, xdd_s, jdot_qd, f_task):
+    """Scalar core of :func:`inverse_dynamics_torque_kernel`; returns ``tau`` (3-tuple).
+
+    ``H11, H22, H33`` the diagonal of the nominal inertia; ``g``, ``xdd_s``,
+    ``jdot_qd``, ``f_task`` 3-tuples; ``J`` and ``R`` row-major 9-tuples.
+    """
+    # base-frame acceleration demand a = R^T xdd_s - Jdot qd, and force R^T f_task
+    a0 = R[0] * xdd_s[0] + R[3] * xdd_s[1] + R[6] * xdd_s[2] - jdot_qd[0]
+    a1 = R[1] * xdd_s[0] + R[4] * xdd_s[1] + R[7] * xdd_s[2] - jdot_qd[1]
+    a2 = R[2] * xdd_s[0] + R[5] * xdd_s[1] + R[8] * xdd_s[2] - jdot_qd[2]
+    f0 = R[0] * f_task[0] + R[3] * f_task[1] + R[6] * f_task[2]
+    f1 = R[1] * f_task[0] + R[4] * f_task[1] + R[7] * f_task[2]
+    f2 = R[2] * f_task[0] + R[5] * f_task[1] + R[8] * f_task[2]
+    # qdd_s = J^-1 a by Cramer's rule (3x3)
+    c00 = J[4] * J[8] - J[5] * J[7]
+    c01 = J[5] * J[6] - J[3] * J[8]
+    c02 = J[3] * J[7] - J[4] * J[6]
+    det = J[0] * c00 + J[1] * c01 + J[2] * c02
+    c10 = J[2] * J[7] - J[1] * J[8]
+    c11 = J[0] * J[8] - J[2] * J[6]
+    c12 = J[1] * J[6] - J[0] * J[7]
+    c20 = J[1] * J[5] - J[2] * J[4]
+    c21 = J[2] * J[3] - J[0] * J[5]
+    c22 = J[0] * J[4] - J[1] * J[3]
+    qdd0 = (c00 * a0 + c10 * a1 + c20 * a2) / det
+    qdd1 = (c01 * a0 + c11 * a1 + c21 * a2) / det
+    qdd2 = (c02 * a0 + c12 * a1 + c22 * a2) / det
+    return (H11 * qdd0 + g[0] + J[0] * f0 + J[3] * f1 + J[6] * f2,
+            H22 * qdd1 + g[1] + J[1] * f0 + J[4] * f1 + J[7] * f2,
+            H33 * qdd2 + g[2] + J[2] * f0 + J[5] * f1 + J[8] * f2)
 
 
 @nb.njit(**JIT)
@@ -95,30 +141,12 @@ def inverse_dynamics_torque_kernel(H, g, J, R, xdd_s, jdot_qd, f_task, tmp3a, tm
     tau_out : (3,) float64
         Output joint torques, N m.
     """
-    # base-frame acceleration demand a = R^T xdd_s - Jdot qd, and force R^T f_task
-    for i in range(3):
-        tmp3a[i] = R[0, i] * xdd_s[0] + R[1, i] * xdd_s[1] + R[2, i] * xdd_s[2] - jdot_qd[i]
-        tmp3b[i] = R[0, i] * f_task[0] + R[1, i] * f_task[1] + R[2, i] * f_task[2]
-    # qdd_s = J^-1 a by Cramer's rule (3x3)
-    c00 = J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1]
-    c01 = J[1, 2] * J[2, 0] - J[1, 0] * J[2, 2]
-    c02 = J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]
-    det = J[0, 0] * c00 + J[0, 1] * c01 + J[0, 2] * c02
-    c10 = J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2]
-    c11 = J[0, 0] * J[2, 2] - J[0, 2] * J[2, 0]
-    c12 = J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1]
-    c20 = J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1]
-    c21 = J[0, 2] * J[1, 0] - J[0, 0] * J[1, 2]
-    c22 = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
-    a0 = tmp3a[0]
-    a1 = tmp3a[1]
-    a2 = tmp3a[2]
-    qdd0 = (c00 * a0 + c10 * a1 + c20 * a2) / det
-    qdd1 = (c01 * a0 + c11 * a1 + c21 * a2) / det
-    qdd2 = (c02 * a0 + c12 * a1 + c22 * a2) / det
-    f0 = tmp3b[0]
-    f1 = tmp3b[1]
-    f2 = tmp3b[2]
-    tau_out[0] = H[0, 0] * qdd0 + g[0] + J[0, 0] * f0 + J[1, 0] * f1 + J[2, 0] * f2
-    tau_out[1] = H[1, 1] * qdd1 + g[1] + J[0, 1] * f0 + J[1, 1] * f1 + J[2, 1] * f2
-    tau_out[2] = H[2, 2] * qdd2 + g[2] + J[0, 2] * f0 + J[1, 2] * f1 + J[2, 2] * f2
+    tau = inverse_dynamics_torque(
+        H[0, 0], H[1, 1], H[2, 2], (g[0], g[1], g[2]),
+        (J[0, 0], J[0, 1], J[0, 2], J[1, 0], J[1, 1], J[1, 2], J[2, 0], J[2, 1], J[2, 2]),
+        (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2]),
+        (xdd_s[0], xdd_s[1], xdd_s[2]), (jdot_qd[0], jdot_qd[1], jdot_qd[2]),
+        (f_task[0], f_task[1], f_task[2]))
+    tau_out[0] = tau[0]
+    tau_out[1] = tau[1]
+    tau_out[2] = tau[2]
