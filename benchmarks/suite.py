@@ -440,7 +440,7 @@ def _ctrl_loop(step, cp, rp, fz, cs, ws, T, Q, QD, F, REFS, tau):
 
 
 @nb.njit(cache=False)
-def _plant_loop(rk4, rp, ep, kt, kv, T, substeps, Q, QD, TAU, sw, rws):
+def _plant_loop(rk4, rp, ep, kt, kv, T, substeps, Q, QD, TAU):
     acc = 0.0
     q = np.zeros(3)
     qd = np.zeros(3)
@@ -449,7 +449,7 @@ def _plant_loop(rk4, rp, ep, kt, kv, T, substeps, Q, QD, TAU, sw, rws):
         q[:] = Q[k]
         qd[:] = QD[k]
         for j in range(substeps):
-            rk4(rp, ep, kt, kv, k * T + j * h, h, q, qd, TAU[k], sw, rws)
+            rk4(rp, ep, kt, kv, k * T + j * h, h, q, qd, TAU[k])
         acc += q[0]
     return acc
 
@@ -476,10 +476,8 @@ def closed_loop_breakdown(sc, system, res, sz):
         _ctrl_loop(controller_step_kernel, c.cp, c.rp, c.fz, c.cs, c.ws, T, Q, QD, F, REFS, tau)
         ctrl_w.append(time.perf_counter() - t0)
     env = system.environment
-    sw = np.zeros((14, 3))
-    rws = np.zeros(rb.WS_SIZE + 9)
     args = (rk4_step_kernel, system.plant.params, env.packed(), env.stiffness.times,
-            env.stiffness.values, T, sc["rk4_substeps"], Q, QD, TAU, sw, rws)
+            env.stiffness.values, T, sc["rk4_substeps"], Q, QD, TAU)
     plant_w = []
     for _ in range(sz["repeats"] + 1):
         t0 = time.perf_counter()

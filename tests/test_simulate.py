@@ -16,12 +16,10 @@ Q0 = np.array([0.2, 0.6, -2.6])
 
 def integrate(model, q, qd, h, n, torque):
     ep = FAR.packed()
-    sw = np.zeros((14, 3))
-    rws = np.zeros(rb.WS_SIZE + 9)
     q, qd = q.copy(), qd.copy()
     for k in range(n):
         rk4_step_kernel(model.params, ep, FAR.stiffness.times, FAR.stiffness.values, k * h, h, q, qd,
-                        torque(q, qd), sw, rws)
+                        torque(q, qd))
     return q, qd
 
 

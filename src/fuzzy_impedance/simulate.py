@@ -121,12 +121,11 @@ def _rk4(rp, ep, k_t, k_v, t, h, q, qd, tau, a1):
 
 
 @nb.njit(**JIT)
-def rk4_step_kernel(rp, ep, k_t, k_v, t, h, q, qd, tau, sw, rws):
+def rk4_step_kernel(rp, ep, k_t, k_v, t, h, q, qd, tau):
     """One classical RK4 step of ``(q, qd)`` over ``h`` with ``tau`` held; in place.
 
-    ``sw`` (shape (14, 3)) and ``rws`` (``robot.WS_SIZE + 9``) are scratch the
-    step no longer needs (the state lives in registers); they are kept in the
-    signature for the callers.
+    The same step :func:`simulate_kernel` takes (there fused with the sensor
+    sampling), for callers that drive the plant themselves.
     """
     q3 = (q[0], q[1], q[2])
     qd3 = (qd[0], qd[1], qd[2])
