@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numba as nb
 
-from ..fuzzy import ts2_flat, ts2_kernel
+from ..fuzzy import ts2_flat
 from .._jit import JIT
 
 SECOND_INPUT_DIFFERENCE = 0
@@ -27,78 +27,18 @@ SECOND_INPUT_AREA = 1
 SECOND_INPUTS = {"difference": SECOND_INPUT_DIFFERENCE, "area": SECOND_INPUT_AREA}
 
 
-@nb.njit(**JIT)
-def fac_step_kernel(e_f, e_f_prev, has_prev, second_input, T,
-                    inv_cores1, inv_cores2, inv_centres, inv_scales,
-                    flc_cores1, flc_cores2, flc_centres, flc_scales, conj_min,
-                    act_prev, act, mu1, mu2, inv_act):
-    """One FAC step; updates ``flc_centres`` and ``act``/``act_prev`` in place.
-
-    Parameters
-    ----------
-    e_f, e_f_prev : float
-        Force error now and one period ago, N.
-    has_prev : bool
-        False at the first sample: no change, no learning yet.
-    second_input : int
-        ``SECOND_INPUT_DIFFERENCE`` or ``SECOND_INPUT_AREA``.
-    T : float
-        Control period, s.
-    inv_cores1, inv_cores2, inv_centres : float64 arrays
-        Compiled inverse model (Table 2).
-    inv_scales, flc_scales : (3,) float64
-        ``[input-1 half-width, input-2 half-width, output scale]``:
-        ``[8, 6, 0.25]`` and ``[6, 6, 0.0005]`` in the paper.
-    flc_cores1, flc_cores2 : float64 arrays
-        FLC antecedent partitions (Table 3).
-    flc_centres : (n1, n2) float64
-        The adaptive singletons ``C_ij`` (normalised), modified in place.
-    conj_min : int
-        1 for min conjunction, 0 for product.
-    act_prev : (n1, n2) float64
-        Rule activations of the FLC at ``kT - T`` (in); overwritten with the
-        activations at ``kT`` (out).
-    act : (n1, n2) float64
-        Scratch for the activations at ``kT``.
-    mu1, mu2 : float64 arrays
-        Scratch for memberships.
-    inv_act : (7, 7) float64
-        Scratch for the inverse model's activations.
-
-    Returns
-    -------
-    (u_fac, p) : (float, float)
-        FLC output (m) and the centre change applied at this step.
-    """
-    if not has_prev:
-        de = 0.0
-    elif second_input == SECOND_INPUT_AREA:
-        de = 0.5 * (e_f + e_f_prev) * T
-    else:
-        de = e_f - e_f_prev
-    p = 0.0
-    if has_prev:
-        p = ts2_kernel(inv_cores1, inv_cores2, inv_centres, inv_scales[0], inv_scales[1],
-                       inv_scales[2], conj_min, e_f, de, inv_act, mu1, mu2)
-        n1, n2 = flc_centres.shape
-        for i in range(n1):
-            for j in range(n2):
-                if act_prev[i, j] > 0.0:
-                    flc_centres[i, j] += p
-    u = ts2_kernel(flc_cores1, flc_cores2, flc_centres, flc_scales[0], flc_scales[1],
-                   flc_scales[2], conj_min, e_f, de, act, mu1, mu2)
-    n1, n2 = act.shape
-    for i in range(n1):
-        for j in range(n2):
-            act_prev[i, j] = act[i, j]
-    return u, p
-
-
 @nb.njit(inline="always", **JIT)
 def fac_step_flat(e_f, e_f_prev, has_prev, second_input, T, fz, o_inv1, o_inv2, o_inv_cent,
                   ni1, ni2, inv_scales, o_flc1, o_flc2, nl1, nl2, flc_scales, conj_min,
                   cs, o_centres, o_act):
-    """:func:`fac_step_kernel` over the controller's packed arrays (same arithmetic).
+    """One FAC step over the controller's packed arrays; updates the centres in place.
+
+    ``e_f``, ``e_f_prev``: force error now and one period ago (N); ``has_prev``:
+    False at the first sample (no change, no learning yet); ``second_input``:
+    ``SECOND_INPUT_DIFFERENCE`` or ``SECOND_INPUT_AREA``; ``T``: control period
+    (s); ``inv_scales``, ``flc_scales``: ``[input-1 half-width, input-2
+    half-width, output scale]``, ``[8, 6, 0.25]`` and ``[6, 6, 0.0005]`` in the
+    paper; ``conj_min``: 1 for min, 0 for product.
 
     The partitions and the inverse model's singletons are read from ``fz`` at
     the given offsets (flat layout of :func:`~fuzzy_impedance.fuzzy.ts2_flat`),
