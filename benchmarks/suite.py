@@ -431,10 +431,10 @@ def bench_closed_loop(sc, sz):
 
 
 @nb.njit(cache=False)
-def _ctrl_loop(step, cp, rp, fz, cs, ws, T, Q, QD, F, REFS, tau):
+def _ctrl_loop(step, cp, rp, fz, cs, T, Q, QD, F, REFS, tau):
     acc = 0.0
     for k in range(Q.shape[0]):
-        step(cp, rp, fz, cs, ws, k * T, Q[k], QD[k], F[k], REFS[k], tau)
+        step(cp, rp, fz, cs, k * T, Q[k], QD[k], F[k], REFS[k], tau)
         acc += tau[0]
     return acc
 
@@ -473,7 +473,7 @@ def closed_loop_breakdown(sc, system, res, sz):
     for _ in range(sz["repeats"] + 1):  # the first compiles
         c.reset()
         t0 = time.perf_counter()
-        _ctrl_loop(controller_step_kernel, c.cp, c.rp, c.fz, c.cs, c.ws, T, Q, QD, F, REFS, tau)
+        _ctrl_loop(controller_step_kernel, c.cp, c.rp, c.fz, c.cs, T, Q, QD, F, REFS, tau)
         ctrl_w.append(time.perf_counter() - t0)
     env = system.environment
     args = (rk4_step_kernel, system.plant.params, env.packed(), env.stiffness.times,

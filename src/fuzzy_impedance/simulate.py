@@ -142,12 +142,11 @@ def rk4_step_kernel(rp, ep, k_t, k_v, t, h, q, qd, tau):
 
 @nb.njit(**JIT)
 def simulate_kernel(rp_true, tau_max, limit_torque, ep, k_t, k_v, pp, f_t, f_v,
-                    cp, rp_nom, fz, cs, cws, T, substeps, q, qd, log):
+                    cp, rp_nom, fz, cs, T, substeps, q, qd, log):
     """Run ``log.shape[0]`` control periods from ``(q, qd)``; fill ``log`` (see ``SIGNALS``).
 
     ``q`` and ``qd`` end as the final state. Returns nothing; the controller
-    state ``cs`` ends as after the last step. ``cws`` (the controller's scratch)
-    is not used.
+    state ``cs`` ends as after the last step.
     """
     n_steps = log.shape[0]
     refs = np.zeros(R_SIZE)  # scratch, allocated once per run
@@ -387,7 +386,7 @@ def simulate(scenario: Scenario, *, controller: str | None = None, system: Syste
     args = (system.plant.params, np.asarray(system.plant.tau_max, float), pl["torque_limits"],
             env.packed(), env.stiffness.times, env.stiffness.values, system.path,
             system.force_times, system.force_values, ctrl.cp, ctrl.rp, ctrl.fz, ctrl.cs,
-            ctrl.ws, scenario.control_period, scenario["rk4_substeps"], q, qd, log)
+            scenario.control_period, scenario["rk4_substeps"], q, qd, log)
     t0 = time.perf_counter()
     simulate_kernel(*args)
     wall = time.perf_counter() - t0

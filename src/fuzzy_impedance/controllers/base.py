@@ -91,13 +91,6 @@ S_FD = 23  # desired normal force f_d, N
 S_INT_DE = 24  # 3 integral of the velocity error, m (used along a re-sampled reference)
 S_CENTRES = 27  # n_l1 * n_l2 FLC centres C_ij, then the same number of previous activations
 
-# ---- workspace (ws) ------------------------------------------------------------------
-# The layout of the former array-based step; the step now keeps these intermediates in
-# registers and does not write ws (kept: workspace_size() still sizes Controller.ws).
-W_P, W_V, W_JDQ, W_G, W_X, W_XD, W_XR, W_XDR, W_XDDR = 0, 3, 6, 9, 12, 15, 18, 21, 24
-W_FE, W_E, W_XDDS, W_FT, W_T1, W_T2, W_PREF, W_VREF = 27, 30, 33, 36, 39, 42, 45, 48
-W_J, W_H, W_R = 51, 60, 69
-W_ROBOT = 78
 
 
 def _state_size(n_flc):
@@ -258,7 +251,7 @@ def controller_core(cp, rp, fz, cs, q, qd, f_meas, refs, kin):
 
 
 @nb.njit(**JIT)
-def controller_step_kernel(cp, rp, fz, cs, ws, t, q, qd, f_meas, refs, tau_out):
+def controller_step_kernel(cp, rp, fz, cs, t, q, qd, f_meas, refs, tau_out):
     """One control period: measured state and force in, joint torques out.
 
     Parameters
@@ -271,9 +264,6 @@ def controller_step_kernel(cp, rp, fz, cs, ws, t, q, qd, f_meas, refs, tau_out):
         Packed fuzzy systems (``F_*`` header).
     cs : float64 array
         Controller state (``S_*``), updated in place.
-    ws : float64 array
-        Scratch of :func:`workspace_size` (not written: the step keeps its
-        intermediates in registers; kept in the signature for the callers).
     t : float
         Time, s.
     q, qd : (3,) float64
@@ -365,13 +355,6 @@ def pack_fuzzy(fsmc, inverse_model, flc):
     head[F_OL_C1] = add(l_c1)
     head[F_OL_C2] = add(l_c2)
     return np.concatenate(parts), np.array(l_cent, dtype=float)
-
-
-def workspace_size(fz):
-    """Length of the scratch array :func:`controller_step_kernel` needs."""
-    n = [int(fz[k]) for k in (F_NS, F_NI1, F_NI2, F_NL1, F_NL2)]
-    nmax = max(n)
-    return W_ROBOT + rb.WS_SIZE + 2 * nmax + n[3] * n[4] + n[1] * n[2]
 
 
 @dataclass(frozen=True)
@@ -503,7 +486,6 @@ class Controller:
         for a, lo, hi in zip(parts, offsets[:-1], offsets[1:]):
             self._mem[lo:hi] = a
         self._bind()
-        self.ws = np.zeros(workspace_size(self.fz))
         self.reset()
 
     _VIEWS = ("cp", "rp", "fz", "cs", "tau")
