@@ -1,4 +1,4 @@
-"""Command-line interface: ``fuzzy-impedance run | scenario | reproduce | robustness | compare | animate | robots | bench``.
+"""Command-line interface: ``fuzzy-impedance run | scenario | reproduce | study | robustness | compare | animate | robots | bench``.
 
 ``main()`` only parses, loads the scenario, calls the library, writes files.
 
@@ -119,6 +119,31 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
+def _positive_int(text):
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: allowed: an integer >= 1")
+    return n
+
+
+def _scheduler(text):
+    """``--scheduler``: checked before anything runs (distributed installed, local:N well formed)."""
+    if text is None:
+        return None
+    if importlib.util.find_spec("distributed") is None:
+        raise UsageError(f"--scheduler {text!r}: needs Dask distributed; allowed: after "
+                         "pip install 'fuzzy-impedance[cluster]'")
+    if text.startswith("local:"):
+        n = text[6:]
+        if not n.isdigit() or int(n) < 1:
+            raise UsageError(f"--scheduler {text!r}: allowed: local:N with N an integer >= 1, or a "
+                             "scheduler address such as tcp://host:8786")
+    return text
+
+
 def _parser():
     ap = _Parser(prog=PROG, formatter_class=_Formatter,
                  description="Fuzzy sliding-mode impedance control with a fuzzy adaptive outer loop "
@@ -137,6 +162,14 @@ def _parser():
         p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                        help="override a scenario key, VALUE parsed as TOML (repeatable); keys: "
                             "docs/scenario.md or `fuzzy-impedance scenario --docs`")
+
+    def parallel_args(p):
+        g = p.add_mutually_exclusive_group()
+        g.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                       help="local worker processes (default: every core; 1 runs in this process)")
+        g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run on a Dask distributed cluster: its scheduler address, or local:N "
+                            "to start a LocalCluster of N workers")
 
     def out_args(p, stem):
         p.add_argument("--out", default=None, metavar="DIR",
@@ -168,10 +201,31 @@ def _parser():
     rp.add_argument("--duration", default=None, metavar="SECONDS",
                     help="override duration_s (default: the scenario's, 10 s)")
 
-    rb = add("robustness", help="mismatch angle x plant seed table for the paper's controllers")
+    st = add("study", help="many sampled scenarios x controllers, on all cores or a Dask cluster",
+             description="Run a study file (docs/studies.md): every sample of the varied keys, "
+                         "each run by every controller listed; write runs.parquet, runs.csv, "
+                         "summary.md, summary.json and figures. Interrupted studies continue "
+                         "with --resume.")
+    st.add_argument("study", metavar="STUDY.toml", help="the study file")
+    st.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a key of the study's base scenario (repeatable)")
+    parallel_args(st)
+    st.add_argument("--out", default=None, metavar="DIR",
+                    help="study folder (default: runs/study-N, the next free N)")
+    st.add_argument("--resume", action="store_true",
+                    help="continue the interrupted study in --out (the same study file and --set)")
+
+    rb = add("robustness", help="mismatch angle x plant seed table for the paper's controllers",
+             description="A preset study: a grid over the mismatch angle x the plant seed, every "
+                         "registered controller; writes robustness.md/.csv/.json and the study's "
+                         "outputs (runs.parquet, summary.md, figures).")
     scenario_args(rb)
     rb.add_argument("--angles", default="0,5,10,15,20,25", help="mismatch angles, deg (comma list)")
     rb.add_argument("--seeds", default="1,2,3,4,5", help="plant seeds (comma list)")
+    rb.add_argument("--controllers", default=None, metavar="A,B,...",
+                    help="controllers (comma list, with impedance and fsmc+fac; default: every "
+                         "registered one)")
+    parallel_args(rb)
     out_args(rb, "robustness")
 
     cp = add("compare", help="overlay several runs' figures; a table of every metric against the first",
@@ -556,6 +610,54 @@ def _numbers(text, what, kind, example):
                          f"{'integers' if kind is int else 'numbers'}, e.g. {example}") from None
 
 
+def _next_free(stem, base="runs"):
+    """Claim the next free ``runs/<stem>-N`` (created empty, atomically)."""
+    from . import outputs
+
+    base = Path(base)
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"--out {base}: cannot create the folder ({exc.strerror}); allowed: a "
+                          "writable place") from None
+    n = 1
+    while True:
+        cand = base / f"{stem}-{n}"
+        try:
+            os.mkdir(cand)
+            return cand
+        except FileExistsError:
+            n += 1
+        except OSError as exc:
+            raise outputs.OutputError(f"--out {cand}: cannot create the folder ({exc.strerror}); "
+                                      "allowed: a writable place") from None
+
+
+def cmd_study(args):
+    from . import study
+
+    scheduler = _scheduler(args.scheduler)
+    spec = study.load(args.study, args.overrides)
+    if args.resume and args.out is None:
+        raise UsageError("--resume: needs --out DIR, the folder of the interrupted study")
+    out = Path(args.out) if args.out is not None else _next_free("study")
+    compile_notice()
+    ex = scheduler if scheduler is not None else None
+    try:
+        df = study.run(spec, executor=ex, workers=args.workers, out=out, resume=args.resume)
+    except KeyboardInterrupt:
+        done = study.Journal(out / study.JOURNAL).read()
+        print(f"{PROG}: {'terminated' if _terminated else 'interrupted'} after {len(done)} of "
+              f"{spec.n_runs} runs; continue with: {PROG} study {args.study} --out {out} --resume",
+              file=sys.stderr)
+        return EXIT_TERMINATED if _terminated else EXIT_INTERRUPTED
+    counts = df["status"].value_counts().to_dict()
+    print(f"{PROG}: {len(df)} runs ({', '.join(f'{v} {k}' for k, v in counts.items())}); wrote "
+          f"{out}/runs.parquet, runs.csv, summary.md, summary.json and figures")
+    sys.stdout.write((out / "summary.md").read_text())
+    return EXIT_OK
+
+
 def cmd_robustness(args):
     import csv
     import io
@@ -565,6 +667,18 @@ def cmd_robustness(args):
 
     angles = _numbers(args.angles, "angles", float, "0,5,10")
     seeds = _numbers(args.seeds, "seeds", int, "1,2,3")
+    controllers = None
+    if args.controllers is not None:
+        from .controllers import registry
+
+        controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
+        names = registry.names()
+        bad = [c for c in controllers if c not in names]
+        if bad or not {"impedance", "fsmc+fac"} <= set(controllers):
+            raise UsageError(f"--controllers {args.controllers!r}: "
+                             f"{f'{bad[0]!r} is not registered' if bad else 'lacks impedance or fsmc+fac'}"
+                             f"; allowed: a comma list of {', '.join(names)} with impedance and "
+                             "fsmc+fac (the ratios compare them)")
     sc = _load(args.scenario, args.overrides)
     for opt, key, values in (("angles", "environment.mismatch_deg", angles), ("seeds", "plant.seed", seeds)):
         for v in values:  # validate every value before running anything
@@ -581,8 +695,9 @@ def cmd_robustness(args):
         except ScenarioError as exc:
             raise _reworded(exc, sc) from None
         compile_notice()
-        rows = experiments.robustness(sc, angles, seeds)
-        _stop_if_interrupted()
+        rows = experiments.robustness(sc, angles, seeds, controllers=controllers,
+                                      workers=args.workers, scheduler=_scheduler(args.scheduler),
+                                      out=folder.path)
         md = experiments.markdown(rows)
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
@@ -595,7 +710,8 @@ def cmd_robustness(args):
             folder.write_marker("completed")
         final = folder.commit()
     sys.stdout.write(md)
-    print(f"wrote {final}/robustness.md, robustness.csv, robustness.json")
+    print(f"wrote {final}/robustness.md, robustness.csv, robustness.json and the study's outputs "
+          "(runs.parquet, summary.md, figures)")
     return 0
 
 
@@ -681,7 +797,7 @@ def cmd_bench(args):
 
 
 COMMANDS = {"run": cmd_run, "scenario": cmd_scenario, "reproduce": cmd_reproduce,
-            "robustness": cmd_robustness, "robots": cmd_robots, "bench": cmd_bench,
+            "study": cmd_study, "robustness": cmd_robustness, "robots": cmd_robots, "bench": cmd_bench,
             "compare": cmd_compare, "animate": cmd_animate}
 
 

@@ -9,60 +9,46 @@ robustness`` writes it as Markdown, CSV and JSON.
 from __future__ import annotations
 
 import sys
-import time
 
 from . import metrics
-from .controllers import registry
 from .simulate import build, simulate
 
 
-class Progress:
-    """A plain text progress bar on stderr (only when it is a terminal, or forced)."""
-
-    def __init__(self, total, label="", enabled=None, width=30):
-        self.total, self.label, self.width, self.n = total, label, width, 0
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self.t0 = time.perf_counter()
-
-    def step(self, note=""):
-        self.n += 1
-        if not self.enabled:
-            return
-        done = int(self.width * self.n / self.total)
-        el = time.perf_counter() - self.t0
-        eta = el / self.n * (self.total - self.n)
-        print(f"\r{self.label} [{'#' * done}{'.' * (self.width - done)}] {self.n}/{self.total} "
-              f"{el:5.1f}s eta {eta:5.1f}s {note:20s}", end="", file=sys.stderr, flush=True)
-        if self.n == self.total:
-            print(file=sys.stderr)
-
-
 def robustness(base, angles=(0, 5, 10, 15, 20, 25), seeds=(1, 2, 3, 4, 5), progress=None,
-               controllers=None):
+               controllers=None, workers=None, scheduler=None, out=None):
     """Rows of RMS errors and improvement ratios for every (angle, seed).
 
+    The ``robustness`` preset of :mod:`fuzzy_impedance.study` (a grid over the mismatch
+    angle x the plant seed), run on ``workers`` local processes (default: every core)
+    or a Dask ``scheduler``; ``out``: a folder for the study's own outputs.
     ``controllers``: registry names (default: every registered controller); the
     ratios compare ``impedance`` with ``fsmc+fac``.
     """
-    CONTROLLERS = list(controllers or registry.names())
-    bar = Progress(len(angles) * len(seeds), "robustness", progress)
+    from . import study
+
+    spec = study.robustness_spec(base, angles, seeds, controllers)
+    df = study.run(spec, executor=scheduler, workers=workers, out=out, progress=progress)
+    return rows_of(spec, df)
+
+
+def rows_of(spec, df):
+    """The robustness rows (one per angle x seed) of the preset's runs table."""
+    names = list(spec.controllers)
     rows = []
-    for a in angles:
-        for s in seeds:
-            sc = base.with_overrides(environment__mismatch_deg=float(a), plant__seed=int(s))
-            m = {n: metrics.compute(simulate(build(sc, n))) for n in CONTROLLERS}
-            imp, ff = m["impedance"], m["fsmc+fac"]
-            row = {"mismatch_deg": a, "seed": s}
-            for n in CONTROLLERS:
-                row[f"{n}.force_rms_N"] = m[n]["force_rms_error_N"]
-                row[f"{n}.position_rms_mm"] = m[n]["position_rms_error_mm"]
-            row["force_ratio"] = imp["force_rms_error_N"] / ff["force_rms_error_N"]
-            row["position_ratio"] = imp["position_rms_error_mm"] / ff["position_rms_error_mm"]
-            row["fsmc+fac.contact_lost_s"] = ff["contact_lost_s"]
-            row["fsmc+fac.torque_saturated_s"] = ff["torque_saturated_s"]
-            row["fsmc+fac.max_abs_torque_Nm"] = ff["max_abs_torque_Nm"]
-            rows.append(row)
-            bar.step(f"{a} deg seed {s}")
+    for _, g in df.groupby("sample", sort=True):
+        m = g.set_index("controller")
+        imp, ff = m.loc["impedance"], m.loc["fsmc+fac"]
+        row = {"mismatch_deg": float(imp["environment.mismatch_deg"]),
+               "seed": int(imp["plant.seed"])}
+        for n in names:
+            row[f"{n}.force_rms_N"] = float(m.loc[n, "force_rms_error_N"])
+            row[f"{n}.position_rms_mm"] = float(m.loc[n, "position_rms_error_mm"])
+        row["force_ratio"] = float(imp["force_rms_error_N"] / ff["force_rms_error_N"])
+        row["position_ratio"] = float(imp["position_rms_error_mm"] / ff["position_rms_error_mm"])
+        row["fsmc+fac.contact_lost_s"] = float(ff["contact_lost_s"])
+        row["fsmc+fac.torque_saturated_s"] = float(ff["torque_saturated_s"])
+        row["fsmc+fac.max_abs_torque_Nm"] = float(ff["max_abs_torque_Nm"])
+        rows.append(row)
     return rows
 
 
@@ -92,9 +78,12 @@ def arms(controllers=("impedance", "fsmc+fac"), base=None, progress=None):
     """
     from . import robot, scenario
 
+    from tqdm import tqdm
+
     base = base or scenario.default()
     names = robot.names()
-    bar = Progress(len(names) * len(controllers), "arms", progress)
+    bar = tqdm(total=len(names) * len(controllers), desc="arms", unit="run",
+               disable=not (sys.stderr.isatty() if progress is None else progress))
     rows, results = [], {}
     for arm in names:
         sc = base.with_overrides(plant__model=arm)
@@ -112,7 +101,8 @@ def arms(controllers=("impedance", "fsmc+fac"), base=None, progress=None):
                          "contact_lost_s": m["contact_lost_s"],
                          "torque_saturated_s": m["torque_saturated_s"],
                          "realtime_factor": m["realtime_factor"]})
-            bar.step(f"{arm} {c}")
+            bar.update()
+    bar.close()
     return rows, results
 
 

@@ -111,17 +111,9 @@ class Result:
         One column per CSV column of :meth:`columns` (``"q1 [rad]"``, ``"f_n [N]"``,
         ``"C11 [-]"``, ... as in ``timeseries.csv``) except the time, which is the
         index (named ``"t"``, s). The values are a copy of the log.
-
-        Raises
-        ------
-        ImportError
-            If pandas is not installed (``pip install pandas``).
         """
-        try:
-            import pandas as pd
-        except ImportError as exc:
-            raise ImportError("Result.to_pandas() needs pandas: pip install pandas "
-                              "(or pip install 'fuzzy-impedance[tables]')") from exc
+        import pandas as pd
+
         c_t, _ = self._column("t")
         columns = self.columns()
         keep = [i for i in range(len(columns)) if i != c_t]
@@ -251,12 +243,9 @@ class ParquetSink(_Sink):
 
     def __init__(self, path, columns, finite_only=False):
         super().__init__(finite_only)
-        try:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-        except ImportError as exc:
-            raise ImportError("Parquet output needs pyarrow: pip install pyarrow "
-                              "(or pip install 'fuzzy-impedance[tables]')") from exc
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
         self._pa = pa
         self._schema = pa.schema([(c, pa.float64()) for c in columns])
         self._w = pq.ParquetWriter(str(path), self._schema)
