@@ -22,6 +22,9 @@
 6. scaling with the simulated duration and with the number of runs;
 7. the closed loop of the registry's other arms (``plant.model=NAME``), when the
    simulator can run them (skipped with a note otherwise),
+8. studies (:mod:`benchmarks.studies`): the per-run overhead inside a study, a
+   whole study from the command line, the speed-up of 2 workers (local pool and
+   Dask LocalCluster) and the cost against the number of runs,
 
 prints one table and writes the figures with the machine information as JSON.
 Every figure is a median of repeated measurements; the repeat counts are in the
@@ -56,6 +59,8 @@ from fuzzy_impedance.plant import PlantState, plant_advance, plant_output, plant
 from fuzzy_impedance.simulate import build, simulate
 from fuzzy_impedance.trajectory import Reference, reference_at
 
+from benchmarks import studies
+
 HERE = Path(__file__).resolve().parent
 
 FULL = dict(
@@ -82,6 +87,12 @@ FULL = dict(
     arm_probe="panda",            # the arm rows are skipped when this arm cannot be simulated
     arm_duration_s=None,          # the scenario's (10 s)
     arm_repeats=5,
+    overhead_runs=30,
+    study_runs=1000,
+    study_duration_s=4.0,
+    speedup_runs=400,
+    study_scaling=(100, 1000, 10000),
+    dask=True,
 )
 QUICK = dict(
     closed_loop_repeats=3,
@@ -107,6 +118,12 @@ QUICK = dict(
     arm_probe="twolink",
     arm_duration_s=0.2,
     arm_repeats=1,
+    overhead_runs=2,
+    study_runs=8,
+    study_duration_s=0.2,
+    speedup_runs=8,
+    study_scaling=(4, 8),
+    dask=False,
 )
 REFERENCE_STEPS = 10_000  # the closed loop's step count the peer is compared at
 
@@ -1086,6 +1103,8 @@ def _table(R, sizes, quick):
                      passed=None if tgt is None else a["realtime_factor"] >= tgt)
             rows.add("  real-time factor (whole simulate(scenario) call)",
                      a["whole_call_realtime_factor"], unit="x")
+    if isinstance(R.get("studies"), dict):
+        studies.add_rows(rows, R["studies"], quick)
     return rows
 
 
@@ -1132,6 +1151,7 @@ def main(quick=False, out=None):
         ("dynamics", "dynamics", lambda: bench_dynamics(sz)),
         ("scaling", "scaling", lambda: bench_scaling(sc, sz)),
         ("other arms (plant.model)", "arms", lambda: bench_arms(sz)),
+        ("studies", "studies", lambda: studies.bench_studies(sz)),
     ]
     for i, (label, key, fn) in enumerate(steps, 1):
         _progress(f"{i}/{len(steps)} {label} ...")

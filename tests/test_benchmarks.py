@@ -21,8 +21,8 @@ pytest.importorskip("roboticstoolbox")
 pytest.importorskip("fuzzylite")
 
 SECTIONS = ("machine", "sizes", "targets", "summary", "closed_loop", "cold_start",
-            "reference_loop", "controller_step", "fuzzy", "dynamics", "scaling", "arms", "table",
-            "notes")
+            "reference_loop", "controller_step", "fuzzy", "dynamics", "scaling", "arms", "studies",
+            "table", "notes")
 
 
 def _positive(x):
@@ -136,3 +136,12 @@ def test_table_rows(results):
             assert _positive(r["peer"]) and _positive(r["ratio"]), r["name"]
     s = results["summary"]
     assert s["targets_checked"] >= 6 and 0 <= s["targets_passed"] <= s["targets_checked"]
+
+
+def test_studies_section(results):
+    st = results["studies"]
+    assert _positive(st["overhead"]["run_in_study_s"]) and _positive(st["overhead"]["ratio"])
+    assert _positive(st["cli_study"]["wall_s"]) and st["cli_study"]["runs"] == 8
+    assert _positive(st["pool"]["speedup"])
+    assert [r["runs"] for r in st["scaling"]["rows"]] == [4, 8]
+    assert any(r["name"].startswith("study") for r in results["table"])
