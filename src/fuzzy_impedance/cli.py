@@ -640,17 +640,23 @@ def cmd_study(args):
     spec = study.load(args.study, args.overrides)
     if args.resume and args.out is None:
         raise UsageError("--resume: needs --out DIR, the folder of the interrupted study")
-    out = Path(args.out) if args.out is not None else _next_free("study")
-    compile_notice()
-    ex = scheduler if scheduler is not None else None
+    ex = study.Dask(scheduler) if scheduler is not None else None  # connected before any file
+    out = None
     try:
+        out = Path(args.out) if args.out is not None else _next_free("study")
+        compile_notice()
         df = study.run(spec, executor=ex, workers=args.workers, out=out, resume=args.resume)
     except KeyboardInterrupt:
+        if out is None:
+            raise
         done = study.Journal(out / study.JOURNAL).read()
         print(f"{PROG}: {'terminated' if _terminated else 'interrupted'} after {len(done)} of "
               f"{spec.n_runs} runs; continue with: {PROG} study {args.study} --out {out} --resume",
               file=sys.stderr)
         return EXIT_TERMINATED if _terminated else EXIT_INTERRUPTED
+    finally:
+        if ex is not None:
+            ex.close()
     counts = df["status"].value_counts().to_dict()
     print(f"{PROG}: {len(df)} runs ({', '.join(f'{v} {k}' for k, v in counts.items())}); wrote "
           f"{out}/runs.parquet, runs.csv, summary.md, summary.json and figures")

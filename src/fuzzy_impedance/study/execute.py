@@ -37,6 +37,7 @@ worker died twice (``failed``)."""
 
 _DROP = set(metrics.TIMING_KEYS) | {"controller", "status", "status_reason", "scenario"}
 _WINDOW = 4  # runs in flight per worker
+CONNECT_TIMEOUT_S = 5
 
 
 def run_one(base, overrides, controller):
@@ -206,7 +207,14 @@ class Dask:
             self.client = Client(cluster)
             self._own = [self.client, cluster]
         else:
-            self.client = Client(scheduler, timeout=10)
+            try:
+                self.client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+            except (OSError, TimeoutError, ValueError, TypeError) as exc:
+                from .spec import StudyError
+
+                raise StudyError(f"--scheduler {scheduler!r}: cannot connect ({exc}); allowed: the "
+                                 "address of a running Dask scheduler, e.g. tcp://host:8786, or "
+                                 "local:N") from None
             self._own = [self.client]
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
 
