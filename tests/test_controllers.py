@@ -5,7 +5,7 @@ import pytest
 
 from fuzzy_impedance import metrics, scenario
 from fuzzy_impedance import robot as rb
-from fuzzy_impedance.controllers import CONTROLLERS
+from fuzzy_impedance.controllers import registry
 from fuzzy_impedance.simulate import build, simulate
 
 LIMITS = rb.puma560().tau_max
@@ -14,7 +14,8 @@ LIMITS = rb.puma560().tau_max
 @pytest.fixture(scope="module")
 def default_runs():
     sc = scenario.default()
-    return {name: simulate(sc, controller=name) for name in CONTROLLERS}
+    # the paper's controllers; the literature's baselines are tests/test_baselines.py's
+    return {name: simulate(sc, controller=name) for name in registry.names(paper=True)}
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from . import fac, fsmc
+from . import baselines, fac, fsmc
 
 
 @dataclass(frozen=True)
@@ -41,13 +41,27 @@ CONTROLLERS: dict[str, Composition] = {
                             "sliding-mode inner loop", fac.build_fac, fsmc.build_fuzzy),
     "smc-bl": Composition("boundary-layer sliding mode (equation 8) + FAC outer loop",
                           fac.build_fac, fsmc.build_boundary_layer),
+    # the literature's force-tracking baselines (docs/baselines.md): no robust term
+    "impedance-pi": Composition("impedance control with an explicit PI force loop on the normal "
+                                "reference (Seraji and Colbaugh 1997)", baselines.build_pi,
+                                fsmc.build_none, paper=False),
+    "seraji-adaptive": Composition("impedance control with an adaptive reference from the force "
+                                   "error (Seraji and Colbaugh 1997)", baselines.build_seraji,
+                                   fsmc.build_none, paper=False),
+    "jung-adaptive": Composition("force-tracking impedance control, adaptive reference velocity "
+                                 "(Jung, Hsia and Bonitz 2004)", baselines.build_jung,
+                                 fsmc.build_none, paper=False),
+    "lee-buss": Composition("force-tracking impedance control with variable target stiffness "
+                            "(Lee and Buss 2008)", baselines.build_lee_buss, fsmc.build_none,
+                            paper=False),
 }
 """Controller name -> :class:`Composition`."""
 
 
-def names():
-    """The registered controller names, in registry order."""
-    return list(CONTROLLERS)
+def names(paper=None):
+    """The registered controller names, in registry order (``paper=True``: only the paper's
+    controllers, ``paper=False``: only the others)."""
+    return [n for n, c in CONTROLLERS.items() if paper is None or c.paper == paper]
 
 
 def get(name):
