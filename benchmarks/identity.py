@@ -6,7 +6,9 @@
     python benchmarks/identity.py --check       # against identity_reference.json
 
 ``identity_reference.json`` was taken with the code before the block redesign
-(commit 4c59e09); ``tests/test_reference.py`` checks it.
+(commit 4c59e09) and regenerated once since, for the paper's five controllers, when
+issue 11 made the bumpless start and the dead zone's integral action the defaults
+(docs/paper-notes.md); ``tests/test_reference.py`` checks it.
 
 For every registered controller: the SHA-256 of every logged signal (its
 columns, every step, bit for bit) and the metrics without the timing keys.

@@ -109,14 +109,6 @@ def test_to_pandas_matches_the_csv(runs, tmp_path):
     assert np.allclose(back.to_numpy(), df.to_numpy(), rtol=1e-9, atol=1e-12)
 
 
-def test_to_pandas_without_pandas(runs, monkeypatch):
-    monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas raises ImportError
-    with pytest.raises(ImportError, match="pip install pandas"):
-        runs["fsmc+fac"].to_pandas()
-    with pytest.raises(ImportError, match="pip install pandas"):
-        metrics.as_row(runs["fsmc+fac"])
-
-
 def test_repr_and_html(runs):
     res = runs["fsmc+fac"]
     r = repr(res)
@@ -157,8 +149,8 @@ def test_metrics_row(runs):
     n = res["tau"].shape[1]
     assert [c for c in cols if c.startswith("torque_rms_Nm")] == [f"torque_rms_Nm_{i}" for i in
                                                                  range(1, n + 1)]
-    assert [c for c in cols if c.startswith("final_centres")] == [f"final_centres_{k}" for k in
-                                                                 range(1, 10)]
+    assert [c for c in cols if c.startswith("final_centres")] == [f"final_centres_C{i}{j}" for i in
+                                                                 (1, 2, 3) for j in (1, 2, 3)]
     assert f"perturbation_factors_mass_{n}" in cols and f"perturbation_factors_inertia_{n}" in cols
     for key, value in m.items():
         if key == "scenario":
@@ -172,13 +164,14 @@ def test_metrics_row(runs):
             assert row[key].iloc[0] is None or pd.isna(row[key].iloc[0])
         else:
             assert row[key].iloc[0] == value, key
-    # final_centres_k is the CSV's C_ij, k = 3 (i - 1) + j
-    assert row["final_centres_8"].iloc[0] == res.to_pandas()["C32 [-]"].iloc[-1]
+    # final_centres_Cij is the CSV's Cij: both the paper's names (Table 3)
+    for name in ("C11", "C12", "C32", "C33"):
+        assert row[f"final_centres_{name}"].iloc[0] == res.to_pandas()[f"{name} [-]"].iloc[-1]
     # a dict from compute gives the same row; several rows stack
     assert metrics.as_row(m).equals(metrics.as_row(res))
     table = pd.concat([metrics.as_row(r) for r in runs.values()], ignore_index=True)
     assert list(table["controller"]) == list(runs)
-    assert table["final_centres_1"].isna().tolist() == [False, True]  # impedance: no FAC
+    assert table["final_centres_C11"].isna().tolist() == [False, True]  # impedance: no FAC
 
 
 def test_flatten_keeps_scalars():

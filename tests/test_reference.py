@@ -55,6 +55,13 @@ class ReferenceController:
         self.centres = np.zeros(self.fz["flc"].shape)
         self.act_prev = None
         self.ef_prev = None
+        # issue 11: the bumpless start and the dead zone's integral action
+        self.bumpless = c["bumpless_start"]
+        self.blend = c["bumpless_blend_s"] if self.bumpless else 0.0
+        self.ki = c["fac"]["core_integral_m_per_Ns"]
+        self.t = 0.0
+        self.delta = None
+        self.first = True
 
     def estimate_normal(self, f, v):
         task = self.task
@@ -96,6 +103,13 @@ class ReferenceController:
         n_plan = np.asarray(self.task.planned_normal, float)
         depth = 1.0 / self.task.nominal_stiffness + 1.0 / self.Kd[0]
         x, xd, fe = R @ p, R @ v, R @ f_meas
+        if self.blend > 0:  # the force reference starts at the measured force
+            if self.delta is None:
+                self.delta = fe[0] - f_d
+            if self.t < self.blend:
+                f_d = f_d + self.delta * (1 - self.t / self.blend)
+                fd_rate = fd_rate - self.delta / self.blend
+            self.t += self.T
         x_r = np.r_[e1 @ (p_d - n_plan * f_d * depth), (R @ p_d)[1:]]
         xd_r = np.r_[e1 @ (v_d - n_plan * fd_rate * depth), (R @ v_d)[1:]]
         xdd_r = R @ a_d
@@ -103,8 +117,13 @@ class ReferenceController:
             e_f = f_d - fe[0]
             inv, flc = self.fz["inverse_model"], self.fz["flc"]
             de = 0.0 if self.ef_prev is None else e_f - self.ef_prev
+            if self.ef_prev is None and self.bumpless:  # u_FAC(0) = f_n(0) / K_d1
+                self.centres = self.centres + fe[0] / (self.Kd[0] * flc.output_scale)
             if self.ef_prev is not None:
                 pch = inv.evaluate(e_f, de)
+                # inside Table 2's dead zone (cores of half-width 1/12): the integral action
+                if abs(e_f) <= inv.input_scales[0] / 12 and abs(de) <= inv.input_scales[1] / 12:
+                    pch += self.ki / flc.output_scale * e_f * self.T
                 self.centres = self.centres + pch * (self.act_prev > 0)
             flc.centres = self.centres
             u = flc.evaluate(e_f, de)
@@ -119,6 +138,10 @@ class ReferenceController:
         if self.fac:
             e_damp[0] = self.int_de[0]
         s = de + (self.Bd * e_damp + self.int_f + self.Kd * self.int_e) / self.Md  # (3)
+        if self.first and self.bumpless:  # int(e) starts where s(0) = 0
+            self.int_e -= s * self.Md / self.Kd
+            s = np.zeros(3)
+        self.first = False
         xdd_s = xdd_r - (self.Bd * de + self.Kd * e + fe) / self.Md  # d/dt (6)
         sat = np.clip(s / self.phi, -1.0, 1.0)
         if self.robust == "fuzzy":  # (7), Table 1
@@ -193,7 +216,8 @@ def test_compiled_loop_matches_pure_python_reference(controller):
 
 def test_default_scenario_identical_to_the_pre_redesign_fingerprint():
     """Every signal of every controller on the default scenario, bit for bit, and the
-    metrics, equal those recorded before the block redesign (benchmarks/identity.py)."""
+    metrics, equal the recorded fingerprint (benchmarks/identity.py: taken before the block
+    redesign, regenerated once when issue 11 changed the defaults)."""
     import sys
     from pathlib import Path
 

@@ -51,6 +51,11 @@ def test_streamed_rows_are_the_in_memory_log(short, monkeypatch):
                 assert b[k] == v, k
 
 
+def _values(x):
+    """A metric as numbers (``final_centres`` is a mapping C11 .. C33)."""
+    return list(x.values()) if isinstance(x, dict) else x
+
+
 def test_summary_of_chunks_matches_one_pass(short):
     res = sim.simulate(short)
     whole = metrics.Summary.of(res)
@@ -59,7 +64,7 @@ def test_summary_of_chunks_matches_one_pass(short):
         parts.update(res.log[lo:lo + 123])
     T = short.control_period
     for k, v in whole.values(T).items():
-        np.testing.assert_allclose(parts.values(T)[k], v, rtol=1e-12, err_msg=k)
+        np.testing.assert_allclose(_values(parts.values(T)[k]), _values(v), rtol=1e-12, err_msg=k)
 
 
 def test_summary_stops_at_the_first_nonfinite_row(short):
@@ -74,7 +79,7 @@ def test_summary_stops_at_the_first_nonfinite_row(short):
     cut = metrics.Summary.of(type(res)(log[:250], res.signals, res.system, 0.0))
     got, want = s.values(short.control_period), cut.values(short.control_period)
     for k, v in want.items():
-        np.testing.assert_allclose(got[k], v, rtol=1e-12, err_msg=k)
+        np.testing.assert_allclose(_values(got[k]), _values(v), rtol=1e-12, err_msg=k)
 
 
 def test_csv_sink_is_to_csv_byte_for_byte(short, tmp_path):

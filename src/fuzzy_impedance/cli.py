@@ -215,7 +215,7 @@ def _parser():
     st.add_argument("--resume", action="store_true",
                     help="continue the interrupted study in --out (the same study file and --set)")
 
-    rb = add("robustness", help="mismatch angle x plant seed table for the paper's controllers",
+    rb = add("robustness", help="mismatch angle x plant seed table of every registered controller",
              description="A preset study: a grid over the mismatch angle x the plant seed, every "
                          "registered controller; writes robustness.md/.csv/.json and the study's "
                          "outputs (runs.parquet, summary.md, figures).")

@@ -33,6 +33,8 @@ def first_nonfinite_row(log):
     """Index of the first row of ``log`` holding a NaN or an infinity (``len(log)`` if none)."""
     log = np.asarray(log)
     n = log.shape[0]
+    if np.isfinite(np.sum(log)):  # a NaN or an infinity anywhere makes the sum non-finite
+        return n
     for lo in range(0, n, _CHUNK_ROWS):  # chunks: no full-size temporary for long logs
         bad = ~np.isfinite(log[lo:lo + _CHUNK_ROWS]).all(axis=tuple(range(1, log.ndim)))
         if bad.any():
@@ -99,9 +101,12 @@ class Summary:
         self.every = int(every)
         self.normal = np.asarray(system.environment.plane.normal, float)
         col, c = {}, 0
+        self.centre_names = []
         for sig in signals:
             col[sig.name] = (c, sig.width)
             c += sig.width
+            if sig.name == "centres":
+                self.centre_names = [lab.split(" ")[0] for lab in sig.columns()]
         self._col = col
         self.rows = 0          # finite rows taken
         self.bad_row = None    # index of the first non-finite row fed, if any
@@ -181,9 +186,16 @@ class Summary:
             "chattering_Nm_per_step": float(self.sum_dtau / self.n_dtau) if self.n_dtau else 0.0,
             "contact_lost_s": float(self.contact_lost * (T * self.every)),
             "torque_saturated_s": float(self.saturated * (T * self.every)),
-            "final_centres": ([float(x) for x in self.last_centres] if n
-                              else [nan] * self.n_centres) if self.n_centres else [],
+            "final_centres": self._named_centres(n),
         }
+
+    def _named_centres(self, n):
+        """The last centres as ``{"C11": .., .., "C33": ..}``: the paper's names (Table 3),
+        in its order (row by row); ``{}`` without the FAC outer loop."""
+        if not self.n_centres:
+            return {}
+        vals = [float(x) for x in self.last_centres] if n else [float("nan")] * self.n_centres
+        return dict(sorted(zip(self.centre_names, vals)))
 
 
 def force_error(result):
@@ -222,6 +234,28 @@ def chattering_index(result):
     if len(tau) < 2:
         return 0.0
     return float(np.mean(np.abs(np.diff(tau, axis=0)).sum(axis=1)))
+
+
+def behaviour(result, tail=0.2):
+    """Whether a run settles: the spread of the force error and the centres' drift late in it.
+
+    Returns ``{"force_osc_N": std of f_d - f_n over the last ``tail`` of the run,
+    "centre_drift": largest change of any FLC centre over the second half (0 without the
+    FAC), "text": a one-line verdict}``: a limit cycle shows as a sustained spread, drifting
+    centres as a drift that grows with the run's length.
+    """
+    ef = force_error(result)
+    n = len(ef)
+    if n < 10:
+        return {"force_osc_N": float("nan"), "centre_drift": float("nan"), "text": "too short"}
+    osc = float(np.std(ef[int(n * (1 - tail)):]))
+    c = result["centres"]
+    drift = float(np.max(np.abs(c[-1] - c[n // 2]))) if c.shape[1] else 0.0
+    parts = ["limit cycle" if osc > 0.1 else "settles",
+             "drifting centres" if drift > 1.0 else "centres settle"]
+    text = (f"{parts[0]} (force error std {osc:.2g} N over the last {tail:.0%}), {parts[1]} "
+            f"(largest change {drift:.3g} over the second half)")
+    return {"force_osc_N": osc, "centre_drift": drift, "text": text}
 
 
 def compute(result):
@@ -286,9 +320,9 @@ def flatten(metrics_or_result, drop=("scenario",)):
     """The metrics as a flat dict of scalars: one key per number.
 
     Vectors become numbered keys (``torque_rms_Nm`` -> ``torque_rms_Nm_1`` ..
-    ``torque_rms_Nm_n``; ``final_centres`` -> ``final_centres_1`` .. ``_9`` in the
-    internal order, see docs/outputs.md), nested dicts joined with ``_``
-    (``perturbation_factors_mass_1``); the keys of ``drop`` (default: the full
+    ``torque_rms_Nm_n``), nested dicts joined with ``_`` (``final_centres`` ->
+    ``final_centres_C11`` .. ``final_centres_C33``, the paper's names;
+    ``perturbation_factors_mass_1``); the keys of ``drop`` (default: the full
     ``scenario``) are left out.
 
     ``metrics_or_result`` is a dict from :func:`compute` or a Result (computed here).
@@ -318,17 +352,9 @@ def as_row(metrics_or_result, **labels):
     Keyword arguments become leading columns, e.g. ``as_row(res, mismatch_deg=20)`` (a
     label named like a metric replaces it);
     ``pandas.concat([...], ignore_index=True)`` stacks rows of several runs.
-
-    Raises
-    ------
-    ImportError
-        If pandas is not installed (``pip install pandas``).
     """
-    try:
-        import pandas as pd
-    except ImportError as exc:
-        raise ImportError("metrics.as_row() needs pandas: pip install pandas "
-                          "(or pip install 'fuzzy-impedance[tables]')") from exc
+    import pandas as pd
+
     row = dict(labels)
     row.update((k, v) for k, v in flatten(metrics_or_result).items() if k not in labels)
     return pd.DataFrame([row])

@@ -309,21 +309,23 @@ def figure8(result):
     flc_rows = result.system.controller.centres_shape
     if flc_rows is None:
         raise ValueError(f"{_name(result)} has no FAC outer loop: no centres")
-    # internal order is ascending labels (N, Z, P); the paper's C_ij has row 1 = P, column 1 = N
+    # logged in internal order (rows e_f ascending N, Z, P); drawn and named as in the
+    # paper's Table 3 (C11 .. C33, row 1 = e_f P, column 1 = delta e_f N)
+    from .controllers.fac import paper_centre_names, paper_order
+
     n1, n2 = flc_rows
+    names = paper_centre_names(flc_rows)
     moved, excursion = learning_centres(c)
     still = []
     k = 0
-    for i in range(n1):
-        for j in range(n2):
-            col = i * n2 + j
-            name = f"$C_{{{n1 - i}{j + 1}}}$"
-            if moved[col]:
-                ax.plot(result.t, c[:, col], lw=1.6, color=f"C{k % 10}",
-                        label=f"{name} (final {c[-1, col]:.3g})")
-                k += 1
-            else:
-                still.append((name, c[0, col], excursion[col]))
+    for col in paper_order(flc_rows):
+        name = f"$C_{{{names[col][1:]}}}$"
+        if moved[col]:
+            ax.plot(result.t, c[:, col], lw=1.6, color=f"C{k % 10}",
+                    label=f"{name} (final {c[-1, col]:.3g})")
+            k += 1
+        else:
+            still.append((name, c[0, col], excursion[col]))
     if still and len({round(float(v), 6) for _, v, _ in still}) == 1:
         ax.axhline(still[0][1], color="0.45", ls=":", lw=1.4, label=f"the other {len(still)}")
     ax.set_xlabel("t [s]")

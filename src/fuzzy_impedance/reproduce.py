@@ -1,10 +1,12 @@
 """``fuzzy-impedance reproduce``: the paper's section 4 for every controller.
 
 Runs the scenario once per controller (the uncompensated impedance law, the
-FSMC alone, the FAC alone, the paper's integrated ``fsmc+fac`` and the
-boundary-layer baseline ``smc-bl``), then writes the paper's figures 2 and
-4-8 (PNG and SVG), ``results.json`` (one row of metrics per controller) and
-``results.md``.
+FSMC alone, the FAC alone, the paper's integrated ``fsmc+fac``, the
+boundary-layer baseline ``smc-bl`` and the literature's force-tracking baselines
+of ``docs/baselines.md``), then writes the paper's figures 2 and 4-8 (PNG and
+SVG), ``comparison`` (the paper's controllers), ``baselines`` (the literature's
+against ``impedance`` and ``fsmc+fac``), ``results.json`` (one row of metrics per
+controller) and ``results.md``.
 """
 
 from __future__ import annotations
@@ -19,9 +21,17 @@ from .simulate import build, simulate
 
 CONTROLLER_ORDER = tuple(registry.names())
 """Every registered controller, in registry order."""
-PAPER_VARIANT = "fsmc+fac, paper inverse-model scale 0.25"
-"""An extra row: the integrated controller with the paper's inverse-model output
-scale 0.25 instead of the default 0.05 (see docs/paper-notes.md: it limit-cycles)."""
+PAPER_CONTROLLERS = tuple(registry.names(paper=True))
+"""The paper's controllers (the ``comparison`` figure)."""
+BASELINES = tuple(registry.names(paper=False))
+"""The literature's baselines (the ``baselines`` figure, next to ``impedance`` and
+``fsmc+fac``; docs/baselines.md)."""
+PAPER_VARIANT = "fsmc+fac, paper-literal"
+"""An extra row: the integrated controller with every reading of the paper taken
+literally (``data/paper-literal.toml`` over the scenario: inverse-model scale 0.25,
+literal surface and eq. (13), ...; docs/paper-notes.md: it limit-cycles)."""
+PAPER_LITERAL = "paper-literal.toml"
+"""The shipped scenario file (in ``fuzzy_impedance/data``) of the paper-literal row."""
 ROW_KEYS = ("controller", "status", "force_rms_error_N", "force_max_error_N", "position_rms_error_mm",
             "position_max_error_mm", "max_abs_torque_Nm", "torque_rms_Nm", "chattering_Nm_per_step",
             "contact_lost_s", "torque_saturated_s", "realtime_factor")
@@ -42,6 +52,16 @@ def run_all(sc, controllers=CONTROLLER_ORDER, progress=False):
     return out
 
 
+def paper_literal(sc):
+    """``sc`` with every reading of the paper taken literally (``data/paper-literal.toml``)."""
+    from importlib import resources
+
+    from .scenario import load
+
+    with resources.as_file(resources.files("fuzzy_impedance.data").joinpath(PAPER_LITERAL)) as p:
+        return load(p, base=sc.to_dict())
+
+
 def _markdown(rows, sc):
     cols = [("controller", "{}"), ("force_rms_error_N", "{:.3f}"), ("force_max_error_N", "{:.2f}"),
             ("position_rms_error_mm", "{:.3f}"), ("position_max_error_mm", "{:.2f}"),
@@ -60,6 +80,8 @@ def _markdown(rows, sc):
     ]
     for r in rows:
         lines.append("| " + " | ".join(f.format(r[c]) for c, f in cols) + " |")
+    lines += ["", *(f"Behaviour of `{r['controller']}` (`data/{PAPER_LITERAL}`, "
+                     f"docs/paper-notes.md): {r['behaviour']}." for r in rows if "behaviour" in r)]
     base = next((r for r in rows if r["controller"] == "impedance"), None)
     if base:
         lines += ["", "Improvement over the uncompensated `impedance` controller (ratio of RMS errors):", "",
@@ -75,7 +97,8 @@ def _markdown(rows, sc):
             lines.append(f"| {c['claim']} | {c['source']} | {c['measured']} | {c['criterion']} | "
                          f"{c['result']} |")
     lines += ["", "Figures: fig2_fsmc (Table 1 system), fig4_trajectory, fig5_profiles, "
-              "fig6_uncompensated, fig7_fsmc_fac, fig8_centres, comparison, inverse_model_surface, "
+              "fig6_uncompensated, fig7_fsmc_fac, fig8_centres, comparison, baselines, "
+              "inverse_model_surface, "
               "flc_surface_learned (.png and .svg); all of them, the claims and the scenario in "
               "report.html.", ""]
     return "\n".join(lines)
@@ -87,7 +110,7 @@ def _markdown(rows, sc):
 REDUCTION = 2.0
 """"Reduces the error" is read as: an RMS error at most half the uncompensated one's."""
 
-README_NUMBERS = {"impedance": (49.83, 26.68), "fsmc+fac": (1.43, 3.12)}
+README_NUMBERS = {"impedance": (49.83, 26.68), "fsmc+fac": (1.47, 3.18)}
 """The README's table on the default scenario: (force RMS [N], path RMS [mm])."""
 
 
@@ -177,6 +200,8 @@ FIGURE_CAPTIONS = {
     "fig4_trajectory": "Figure 4: the tip's path on the planned and the actual plane",
     "fig5_profiles": "Figure 5: desired force and environment stiffness",
     "comparison": "force and path error of every controller; right: zoom on the small errors",
+    "baselines": "the literature's force-tracking baselines (docs/baselines.md) against impedance "
+                 "and fsmc+fac; right: zoom on the small errors",
     "fig6_uncompensated": "Figure 6: without compensation (impedance)",
     "fig7_fsmc_fac": "Figure 7: with compensation (fsmc+fac)",
     "fig8_centres": "Figure 8: the FLC centres that learn",
@@ -196,11 +221,12 @@ def reproduce(sc, out_dir, progress=False, formats=("png", "svg"), report=True):
     results = run_all(sc, progress=progress)
     full = {name: metrics.compute(r) for name, r in results.items()}
     rows = [{k: full[n][k] for k in ROW_KEYS} for n in results]
-    scales = sc["controller.fac.inverse_model_scales"]
-    if scales[2] != 0.25:
-        paper = metrics.compute(simulate(sc.with_overrides(
-            controller__fac__inverse_model_scales=[*scales[:2], 0.25]), controller="fsmc+fac"))
-        rows.append({k: paper[k] for k in ROW_KEYS} | {"controller": PAPER_VARIANT})
+    literal = paper_literal(sc)
+    if literal.to_dict() != sc.to_dict():
+        lr = simulate(literal, controller="fsmc+fac")
+        paper = metrics.compute(lr)
+        rows.append({k: paper[k] for k in ROW_KEYS} | {"controller": PAPER_VARIANT,
+                                                        "behaviour": metrics.behaviour(lr)["text"]})
     claims = paper_claims(rows, sc)
     (out_dir / "results.json").write_text(json.dumps({
         "rows": rows,
@@ -218,8 +244,14 @@ def reproduce(sc, out_dir, progress=False, formats=("png", "svg"), report=True):
                                                        output="$p$"),
         "fig4_trajectory": plots.figure4([results[n] for n in ("impedance", "fsmc+fac") if n in results]),
         "fig5_profiles": plots.figure5(next(iter(results.values()))),
-        "comparison": plots.comparison(list(results.values())),
     }
+    paper = [r for n, r in results.items() if n not in BASELINES]
+    if paper:
+        figs["comparison"] = plots.comparison(paper)
+    lit = [n for n in BASELINES if n in results]
+    if lit:
+        figs["baselines"] = plots.comparison(
+            [results[n] for n in ("impedance", "fsmc+fac") if n in results] + [results[n] for n in lit])
     if "impedance" in results:
         figs["fig6_uncompensated"] = plots.figure_run(results["impedance"], "without compensation (impedance)")
     if "fsmc+fac" in results:
@@ -236,8 +268,8 @@ def reproduce(sc, out_dir, progress=False, formats=("png", "svg"), report=True):
         from . import outputs
         from . import report as html_report
 
-        order = [n for n in ("comparison", "fig4_trajectory", "fig5_profiles", "fig6_uncompensated",
-                             "fig7_fsmc_fac", "fig8_centres", "flc_surface_learned", "fig2_fsmc",
+        order = [n for n in ("comparison", "baselines", "fig4_trajectory", "fig5_profiles",
+                             "fig6_uncompensated", "fig7_fsmc_fac", "fig8_centres", "flc_surface_learned", "fig2_fsmc",
                              "inverse_model_surface") if n in svgs] + [n for n in svgs if n not in
                                                                        FIGURE_CAPTIONS]
         sub = (f"{sc['duration_s']:g} s at {sc['control_rate_hz']:g} Hz, arm {sc['plant.model']}, "

@@ -12,6 +12,7 @@ type or out-of-range value raises :class:`ScenarioError` naming the key.
 from __future__ import annotations
 
 import copy
+import json
 import math
 import os
 import stat
@@ -52,6 +53,7 @@ SCHEMA = {
     "plant.torque_limits": ("bool", "-", "true / false", "Clip joint torques at the PUMA's peak torques (97.6, 186.4, 89.4 N m) and count the time spent saturated."),
     "plant.joint_friction": ("bool", "-", "true / false", "Viscous and Coulomb joint friction in the true plant (the controllers never model it)."),
     "plant.tip_mass_kg": ("float>=0", "kg", "0 to 100", "Point mass lumped at the tip (wrist and tool); known to the nominal model too."),
+    "plant.perturb_motor_inertia": ("bool", "-", "true / false", "Also perturb the motor (rotor) inertias Jm by factors drawn in plant.perturbation (after the link factors, so these are unchanged). The paper's 'inertial parameters ... disturbed between 10% and 30%' read literally as all inertial parameters: true. false (default) perturbs the links only, and the armature G^2 Jm, which the nominal model knows, dilutes the effective joint-inertia error to 3-17 % on the PUMA's diagonal (docs/paper-notes.md)."),
     "plant.coulomb_velocity_rad_s": ("float>=0", "rad/s", "0 to 10", "Coulomb friction of the true plant uses tanh(qd / this) instead of sign(qd); 0 gives the exact, discontinuous sign of the Robotics Toolbox."),
     "environment.stiffness": ("breakpoints>0", "[s, N/m]", "[[t_s, k_N_per_m], ...], times non-decreasing from 0 to 1e6, k from 1 to 1e9; the start force may press the tip at most 0.1 m into the surface (f_d(0) / k_e(0) <= 0.1 m)", "Stiffness schedule k_e(t) of the actual surface (Figure 5b, reconstructed)."),
     "environment.stiffness_interpolation": ("choice:step,linear", "-", '"step" or "linear"', "Hold each stiffness until the next breakpoint, or interpolate linearly."),
@@ -75,14 +77,40 @@ SCHEMA = {
     "controller.Kd": ("vec3>0", "N/m", "3 numbers > 0, at most 1e9", "Desired stiffness."),
     "controller.phi": ("vec3>0", "m/s", "3 numbers from 1e-9 to 1000", "Boundary-layer thickness of the sliding-mode term."),
     "controller.Kv": ("vec3>0", "N", "3 numbers > 0, at most 1e6", "Robust-term gains K_v of equation (7)."),
+    "controller.bumpless_start": ("bool", "-", "true / false", "Bumpless start: the impedance law's integral of the position error starts where the sliding variable is s(0) = 0, the FAC's centres start at the output that holds the measured force (K_d1 u_FAC = f_n(0)), and the force reference starts at the measured force, joining f_d over controller.bumpless_blend_s. false: every integral and centre starts at zero (the paper's integrals from 0)."),
+    "controller.bumpless_blend_s": ("float>=0", "s", "0 to 1e6", "With controller.bumpless_start: the force reference goes linearly from the measured normal force at t = 0 to f_d over this time (0: f_d at once)."),
+    "controller.fsmc.surface": ("choice:integral,literal", "-", '"integral" or "literal"', "Sliding surface (3) along x1 under the outer loop, whose reference x_c = x + u_FAC is re-sampled every period: \"integral\" uses the integral of the velocity error in its damping term (keeps ds/dt = -sigma / M_d), \"literal\" the position error e = -u_FAC itself, as printed (an undamped oscillator, docs/paper-notes.md)."),
     "controller.posture_stiffness": ("float>=0", "1/s^2", "0 to 1e6", "Null-space posture term for arms with more joints than task directions: qdd_0 = -this (q - q0) - posture_damping qd, projected on the null space of the task Jacobian (unused when n = m)."),
     "controller.posture_damping": ("float>=0", "1/s", "0 to 1e6", "Damping of the null-space posture term."),
     "controller.dls_damping": ("float>=0", "m", "0 to 1", "Damping of the damped least-squares inverse of the task Jacobian (n > m, or |det J| <= 1e-9 when n = m)."),
     "controller.force_threshold_N": ("float>0", "N", "> 0, at most 10000", "Below this measured force the normal estimate is held."),
     "controller.fac.inverse_model_scales": ("vec3>0", "[N, N, -]", "3 numbers from 1e-9 to 1e9", "Fuzzy inverse model scaling [e_f half-width, delta e_f half-width, output scale]; paper [8 6; 0.25]."),
     "controller.fac.flc_scales": ("vec3>0", "[N, N, m]", "3 numbers from 1e-9 to 1e9", "FLC scaling [e_f half-width, delta e_f half-width, output scale]; paper [6 6; 0.0005]."),
-    "controller.fac.second_input": ("choice:difference,area", "-", '"difference" or "area"', "FAC second input: delta e_f = e_f(kT) - e_f(kT-T), or the trapezoidal area (e_f(kT) + e_f(kT-T)) T / 2."),
+    "controller.fac.second_input": ("choice:difference,area,rate", "-", '"difference", "area" or "rate"', "FAC second input (both fuzzy systems; T here is the outer loop's period): delta e_f = e_f(kT) - e_f(kT-T) in N (the paper's text), the trapezoidal area (e_f(kT) + e_f(kT-T)) T / 2 in N s, or the rate delta e_f / T in N/s; its half-width is the second number of the scales."),
+    "controller.fac.velocity": ("choice:measured,reference-rate", "-", '"measured" or "reference-rate"', "Velocity error of equation (13) along x1: \"measured\" treats x_c as held over the period, de = xdot (the actual velocity), \"reference-rate\" is the printed de_x = -du_FAC/dt (backward difference over the control period)."),
+    "controller.fac.period_s": ("float>=0", "s", "0, or a whole number of control periods up to 10 s", "Period of the outer loop: the FAC samples the force and learns every period_s and holds u_FAC in between (x_c = x + u_FAC is still formed every control period). 0: every control period (the paper's 1 kHz)."),
+    "controller.fac.inverse_core": ("choice:dead-zone,none", "-", '"dead-zone" or "none"', "Cores of Table 2's input labels: \"dead-zone\" trapezoids with cores of half-width 1/12 (the paper's 'trapezoidal shape'; no learning while |e_f| < 8/12 N and |delta e_f| < 6/12 of its half-width), \"none\" triangles (learning at any error, no steady bias)."),
+    "controller.fac.core_integral_m_per_Ns": ("float>=0", "m/(N s)", "0 to 1", "Integral action inside the dead zone of Table 2's cores (controller.fac.inverse_core = \"dead-zone\"): there the learning adds p = this x e_f x T_outer / flc output scale to the active centres (only C22 fires there), i.e. du_FAC/dt = this x e_f, instead of nothing; removes the steady force bias of up to 8/12 N the dead zone leaves. 0: none (the paper's tables). Stability needs it well below B_d1 / (M_d1 K_d1) = 0.0126."),
     "controller.fac.conjunction": ("choice:product,min", "-", '"product" or "min"', "T-norm of the two-input fuzzy systems."),
+    # the literature's baselines (docs/baselines.md); each section is read only by its controller
+    "controller.impedance_pi.kp": ("float>=0", "m/N", "0 to 1", "impedance-pi (Seraji and Colbaugh 1997, PI scheme): proportional gain k_P of the force loop, x_r1 = x_p1 + k_P e_f + k_I int(e_f) dt."),
+    "controller.impedance_pi.ki": ("float>=0", "m/(N s)", "0 to 100", "impedance-pi: integral gain k_I of the force loop."),
+    "controller.seraji.w_p": ("float>=0", "-", "0 to 1000", "seraji-adaptive (Seraji and Colbaugh 1997, adaptive scheme): weight of e_f in the adaptation error q = w_p e_f + w_d de_f/dt."),
+    "controller.seraji.w_d": ("float>=0", "s", "0 to 1000", "seraji-adaptive: weight of de_f/dt in q."),
+    "controller.seraji.alpha1": ("float>=0", "m/(N s)", "0 to 100", "seraji-adaptive: integral rate of the auxiliary signal, d = alpha1 int(q) dt + alpha2 q."),
+    "controller.seraji.alpha2": ("float>=0", "m/N", "0 to 1", "seraji-adaptive: proportional rate of the auxiliary signal d."),
+    "controller.seraji.beta1": ("float>=0", "m/(N^3 s)", "0 to 1", "seraji-adaptive: integral rate of the adaptive gain, k_p = kp0 + beta1 int(q e_f) dt + beta2 q e_f."),
+    "controller.seraji.beta2": ("float>=0", "m/N^3", "0 to 1", "seraji-adaptive: proportional rate of k_p."),
+    "controller.seraji.gamma1": ("float>=0", "m s/N^3", "0 to 1", "seraji-adaptive: integral rate of the adaptive gain, k_d = kd0 + gamma1 int(q de_f) dt + gamma2 q de_f."),
+    "controller.seraji.gamma2": ("float>=0", "m s^2/N^3", "0 to 1", "seraji-adaptive: proportional rate of k_d."),
+    "controller.seraji.kp0": ("float>=0", "m/N", "0 to 1", "seraji-adaptive: initial k_p (the reference is x_p1 + d + k_p e_f + k_d de_f/dt)."),
+    "controller.seraji.kd0": ("float>=0", "m s/N", "0 to 1", "seraji-adaptive: initial k_d."),
+    "controller.seraji.derivative_filter_s": ("float>=0", "s", "0 to 10", "seraji-adaptive: time constant of the first-order filter on the backward difference de_f/dt (0: unfiltered)."),
+    "controller.jung.eta": ("float>=0", "-", "0 to 2", "jung-adaptive (Jung, Hsia and Bonitz 2004): update rate of Phi(t) = Phi(t - T) + eta e_f(t - T) / Bd1 (per control period; zero target stiffness along the normal)."),
+    "controller.lee_buss.gamma": ("float>=0", "-", "0 to 2", "lee-buss (Lee and Buss 2008): update rate of the target stiffness, K(t) = K(t - T) + gamma e_f(t - T) / (x_01 - x1)(t - T) (per control period)."),
+    "controller.lee_buss.reference_depth_m": ("float>=0", "m", "0 to 1", "lee-buss: the stiffness's reference x_01 lies this far beyond the planner's pressed-in reference, inside the surface."),
+    "controller.lee_buss.stiffness_min": ("float>=0", "N/m", "0 to 1e9, at most stiffness_max", "lee-buss: lower bound of the target stiffness K."),
+    "controller.lee_buss.stiffness_max": ("float>0", "N/m", "> 0, at most 1e9, at least stiffness_min", "lee-buss: upper bound of the target stiffness K."),
     "output.format": ("choice:csv,parquet", "-", '"csv" or "parquet"', "File format of the time series: timeseries.csv, or timeseries.parquet (pyarrow, float64 columns named as the CSV's, full precision; pip install pyarrow)."),
     "output.log_every": ("int>=1", "control periods", "integer 1 to 1e6", "Log one row every this many control periods (rows at t = 0, log_every T, 2 log_every T, ...): timeseries.csv and the in-memory log shrink by this factor; the metrics are then taken over the logged rows (docs/outputs.md)."),
     "controller.fuzzy": ("table", "-", "tables fsmc / inverse_model / flc, each with keys of data/fuzzy_systems.toml (inverse_model and flc: one conjunction, set by controller.fac.conjunction)", "Optional overrides of the fuzzy systems (same layout as data/fuzzy_systems.toml): rule tables, centres, cores."),
@@ -121,8 +149,29 @@ _RANGES = {  # inclusive bounds of every number of a key (scalars, vector compon
     "controller.posture_stiffness": (None, 1e6),
     "controller.posture_damping": (None, 1e6),
     "controller.dls_damping": (None, 1.0),
+    "controller.bumpless_blend_s": (None, 1e6),
+    "controller.fac.period_s": (None, 10.0),
+    "controller.fac.core_integral_m_per_Ns": (None, 1.0),
     "controller.fac.inverse_model_scales": (1e-9, 1e9),
     "controller.fac.flc_scales": (1e-9, 1e9),
+    "controller.impedance_pi.kp": (None, 1.0),
+    "controller.impedance_pi.ki": (None, 100.0),
+    "controller.seraji.w_p": (None, 1000.0),
+    "controller.seraji.w_d": (None, 1000.0),
+    "controller.seraji.alpha1": (None, 100.0),
+    "controller.seraji.alpha2": (None, 1.0),
+    "controller.seraji.beta1": (None, 1.0),
+    "controller.seraji.beta2": (None, 1.0),
+    "controller.seraji.gamma1": (None, 1.0),
+    "controller.seraji.gamma2": (None, 1.0),
+    "controller.seraji.kp0": (None, 1.0),
+    "controller.seraji.kd0": (None, 1.0),
+    "controller.seraji.derivative_filter_s": (None, 10.0),
+    "controller.jung.eta": (None, 2.0),
+    "controller.lee_buss.gamma": (None, 2.0),
+    "controller.lee_buss.reference_depth_m": (None, 1.0),
+    "controller.lee_buss.stiffness_min": (None, 1e9),
+    "controller.lee_buss.stiffness_max": (None, 1e9),
 }
 BREAKPOINT_TIMES = (0.0, 1e6)
 """Bounds of the breakpoint times of ``environment.stiffness`` and ``task.force``, s."""
@@ -368,7 +417,7 @@ def _validate(d):
     if np.linalg.norm(np.cross(n, p)) < 1e-6 * np.linalg.norm(n) * np.linalg.norm(p):
         raise ScenarioError("task.path_direction: is along task.surface_normal; allowed: a direction "
                             "with a component in the planned plane")
-    systems = fuzzy_systems(d)  # rule tables, partitions and scales are checked at load time
+    systems = shared_fuzzy_systems(d)  # rule tables, partitions and scales checked at load time
     T = d["duration_s"]
     rate = d["control_rate_hz"]
     if rate * T < 1:
@@ -385,6 +434,10 @@ def _validate(d):
                             f"{log_rows(steps, d['output']['log_every']):.3g} rows x {cols} columns x 8 bytes = "
                             f"{log_rows(steps, d['output']['log_every']) * cols * 8 / 2**30:.3g} GiB; "
                             f"allowed: {allowed}")
+    ps = d["controller"]["fac"]["period_s"]
+    if ps > 0 and (round(ps * rate) < 1 or abs(round(ps * rate) / rate - ps) > 1e-9 * ps):
+        raise ScenarioError(f"controller.fac.period_s: {_fmt(ps)} s is not a whole number of control "
+                            f"periods (1 / {_fmt(rate)} Hz); allowed: {SCHEMA['controller.fac.period_s'][2]}")
     sub = d["rk4_substeps"]
     if steps * sub > MAX_PLANT_STEPS:
         raise ScenarioError(f"rk4_substeps: {sub} per period over {steps:.3g} control periods is "
@@ -400,6 +453,20 @@ def _validate(d):
 
 
 _SYSTEMS = ("fsmc", "inverse_model", "flc")
+_SHARED = {}
+
+
+def shared_fuzzy_systems(data):
+    """:func:`fuzzy_systems` of a scenario dict, built once per distinct ``controller.fuzzy``
+    and ``controller.fac`` (building them is most of a load and two thirds of a build) and
+    shared: read only (the blocks take copies of their arrays, ``TakagiSugeno.compiled``)."""
+    c = data["controller"]
+    key = json.dumps([c["fuzzy"], c["fac"]], sort_keys=True)
+    if key not in _SHARED:
+        if len(_SHARED) > 256:
+            _SHARED.clear()
+        _SHARED[key] = fuzzy_systems(data)
+    return _SHARED[key]
 
 
 def fuzzy_systems(scenario):
@@ -438,6 +505,10 @@ def fuzzy_systems(scenario):
             raise ScenarioError(f"controller.fuzzy.{name}.{key}: {over[name][key]!r} is set twice, "
                                 f"it is {where}; allowed: set it there only")
     base = fuzzy.read_system_dicts()
+    if fac["inverse_core"] == "none":  # Table 2's labels as triangles: no dead zone
+        for inp in base["inverse_model"].get("inputs", []):
+            if "core_halfwidth" in inp:
+                inp["core_halfwidth"] = 0.0
     # the scenario's outer-loop scaling factors and conjunction are the systems' own
     for name, key in (("inverse_model", "inverse_model_scales"), ("flc", "flc_scales")):
         base[name]["input_scales"] = fac[key][:2]
@@ -719,4 +790,11 @@ default rebuilds section 4 so that it exercises everything the text names:
   the paper's 0.25: with 0.25 the learning loop's integral gain exceeds the stability
   bound of the target impedance and the force limit-cycles (docs/paper-notes.md,
   equation 9). `--set controller.fac.inverse_model_scales=[8,6,0.25]` restores it.
+- **Start** (issue 11): the bumpless start (`controller.bumpless_start`) starts the
+  integrators and the learned centres consistent with the measured state. The dead zone
+  of the fuzzy inverse model leaves a steady force bias of at most 8/12 N;
+  `controller.fac.core_integral_m_per_Ns = 0.001` removes it (not the default: it slows
+  the recovery from stiffness steps). Every reading of the paper is a key;
+  `data/paper-literal.toml` sets them all as printed (docs/paper-notes.md, the table of
+  departures).
 - **Gains**: the paper's, section 4."""

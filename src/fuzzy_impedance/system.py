@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,7 +22,7 @@ from .controllers.base import Posture
 from .disturbance import NoDisturbance, NoDisturbanceState
 from .environment import Environment, Plane, StiffnessSchedule, mismatched_plane
 from .plant import compiled_model, compiled_plant
-from .scenario import Scenario, ScenarioError, fuzzy_systems
+from .scenario import Scenario, ScenarioError, shared_fuzzy_systems
 from .sensors import IdealSensors
 from .taskframe import TaskFrameParams
 from .trajectory import ForceProfile, Path
@@ -123,22 +122,6 @@ def start_pose(model, entry, p0, elbow):
     return q
 
 
-_SYSTEMS_CACHE = {}
-
-
-def _fuzzy(scenario):
-    """The scenario's fuzzy systems, built once per distinct ``controller.fuzzy`` and
-    ``controller.fac`` (building them is two thirds of a build). Read only: the blocks
-    take copies of their arrays (``TakagiSugeno.compiled``)."""
-    c = scenario.data["controller"]
-    key = json.dumps([c["fuzzy"], c["fac"]], sort_keys=True)
-    if key not in _SYSTEMS_CACHE:
-        if len(_SYSTEMS_CACHE) > 256:
-            _SYSTEMS_CACHE.clear()
-        _SYSTEMS_CACHE[key] = fuzzy_systems(scenario)
-    return _SYSTEMS_CACHE[key]
-
-
 def build(scenario: Scenario, controller: str | None = None) -> System:
     """Build every block of the run described by ``scenario``.
 
@@ -155,7 +138,8 @@ def build(scenario: Scenario, controller: str | None = None) -> System:
     task = task_of(scenario, entry)
     nominal = entry.load(tip_mass=pl["tip_mass_kg"])
     lo, hi = pl["perturbation"]
-    plant = rb.perturbed(nominal, lo, hi, np.random.default_rng(pl["seed"]))
+    plant = rb.perturbed(nominal, lo, hi, np.random.default_rng(pl["seed"]),
+                         motor=pl["perturb_motor_inertia"])
     plant = dataclasses.replace(plant, coulomb_velocity=pl["coulomb_velocity_rad_s"])
     n = nominal.n
     if not pl["joint_friction"]:
@@ -186,7 +170,7 @@ def build(scenario: Scenario, controller: str | None = None) -> System:
     frame = TaskFrameParams(task["normal"] == "estimated", float(env["friction_mu"]),
                             float(env["friction_velocity_m_s"]), float(c["force_threshold_N"]),
                             actual.normal.copy(), d.copy())
-    ctx = ctl.BuildContext(c, _fuzzy(scenario), compiled_model(nominal), n, entry.m,
+    ctx = ctl.BuildContext(c, shared_fuzzy_systems(scenario.data), compiled_model(nominal), n, entry.m,
                            scenario.control_period)
     posture = Posture(q0.copy(), float(c["posture_stiffness"]), float(c["posture_damping"]),
                       float(c["dls_damping"]), 1e-9)

@@ -72,6 +72,10 @@ class ControllerParams(NamedTuple):
         The stiffness the planner assumes, N/m.
     T : float
         Control period, s.
+    blend : float
+        Bumpless start (``controller.bumpless_start``): the force reference starts at the
+        measured normal force and joins ``f_d`` linearly over this time
+        (``controller.bumpless_blend_s``), s; 0: ``f_d`` from the start.
     """
 
     model: object
@@ -84,6 +88,7 @@ class ControllerParams(NamedTuple):
     planned_normal: np.ndarray
     nominal_stiffness: float
     T: float
+    blend: float = 0.0
 
 
 class ControllerState(NamedTuple):
@@ -93,9 +98,10 @@ class ControllerState(NamedTuple):
     (ImpedanceState), ``K_fz`` (m,) N the robust term's output, ``model``
     (ModelWork) the model's terms at the last step, ``work`` (7, 3) task-frame
     scratch, ``inverse`` (InverseWork) the kinematic inverse's scratch, ``tau``
-    (n,) N m the last torque, ``f_last`` (3,) N the last finite force measurement and
+    (n,) N m the last torque, ``f_last`` (3,) N the last finite force measurement,
     ``sensor_faults`` (1,) how many measurements were not finite (see
-    :func:`controller_step`).
+    :func:`controller_step`) and ``start`` (3,) the bumpless start's memory (started
+    flag, ``f_n(0) - f_d(0)`` N, time since the start s).
     """
 
     frame: object
@@ -108,6 +114,7 @@ class ControllerState(NamedTuple):
     tau: np.ndarray
     f_last: np.ndarray
     sensor_faults: np.ndarray
+    start: np.ndarray
 
 
 # rows of ControllerState.work (task-frame vectors of the current step)
@@ -291,6 +298,16 @@ def controller_step(params, state, q, qd, f, ref):
     depth = 1.0 / params.nominal_stiffness + 1.0 / params.gains.Kd[0]
     fd = ref.f_d
     fdr = ref.f_d_rate
+    if params.blend > 0.0:
+        # bumpless start: the force reference starts at the measured normal force
+        st = state.start
+        if st[0] == 0.0:
+            st[0] = 1.0
+            st[1] = (r00 * f0 + r01 * f1 + r02 * f2) - fd
+        if st[2] < params.blend:
+            fd += st[1] * (1.0 - st[2] / params.blend)
+            fdr -= st[1] / params.blend
+        st[2] += params.T
     # x1 takes the pressed-in reference; x2, x3 the path itself
     pr0 = d0 - n0 * fd * depth
     pr1 = d1 - n1 * fd * depth

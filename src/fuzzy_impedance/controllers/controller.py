@@ -248,15 +248,21 @@ def make(name, ctx, frame, planned_normal, nominal_stiffness, posture, axes):
     outer, outer_state, outer_signals = comp.outer(ctx)
     robust = comp.robust(ctx)
     m, n = ctx.m, ctx.n
-    gains = impedance.ImpedanceGains(ctx.vector("Md"), ctx.vector("Bd"), ctx.vector("Kd"))
+    c = ctx.config
+    bumpless = bool(c.get("bumpless_start", False))
+    gains = impedance.ImpedanceGains(ctx.vector("Md"), ctx.vector("Bd"), ctx.vector("Kd"),
+                                     c.get("fsmc", {}).get("surface", "integral") == "literal",
+                                     c.get("fac", {}).get("velocity", "measured") == "reference-rate",
+                                     bumpless)
     params = ControllerParams(ctx.model, frame, outer, gains, robust, posture,
                               np.asarray(axes, dtype=np.int64),
                               np.asarray(planned_normal, float), float(nominal_stiffness),
-                              float(ctx.T))
+                              float(ctx.T),
+                              float(c.get("bumpless_blend_s", 0.0)) if bumpless else 0.0)
     state = ControllerState(TaskFrameState(-np.asarray(planned_normal, float), np.eye(3)),
                             outer_state, impedance.initial_state(m), np.zeros(m),
                             model_work(n), np.zeros((7, 3)), inverse_work(n), np.zeros(n),
-                            np.zeros(3), np.zeros(1))
+                            np.zeros(3), np.zeros(1), np.zeros(3))
     signals = impedance.signals(m) + fsmc.signals(m) + FRAME_SIGNALS + tuple(outer_signals)
     return Controller(name, params, state, signals)
 

@@ -16,8 +16,10 @@ tracks and whether it is re-sampled every period (``held``, see
 * :class:`FAC` is the paper's FMRLC after Layne and Passino. One step at ``kT``:
 
   1. force error ``e_f(kT) = f_d(kT) - f_n(kT)`` and its change
-     ``delta e_f = e_f(kT) - e_f(kT - T)`` (or, as the documented alternative,
-     the trapezoidal area ``(e_f(kT) + e_f(kT - T)) T / 2``);
+     ``delta e_f = e_f(kT) - e_f(kT - T)`` (or, as the documented alternatives,
+     the rate ``delta e_f / T`` or the trapezoidal area ``(e_f(kT) + e_f(kT - T)) T / 2``;
+     ``T`` is the outer loop's own period, a whole number of control periods: between
+     its samples the output is held);
   2. learning mechanism: the fuzzy inverse model (Table 2) maps
      ``(e_f, delta e_f)`` to the change ``p(kT)``; the knowledge-base modifier
      adds ``p`` to every FLC centre ``C_ij`` whose rule fired at ``kT - T``
@@ -47,7 +49,8 @@ OUTER_LOG = Slot("outer_log", ("params", "state", "log", "k", "cols", "b"),
                  "write the outer loop's signals into row k of the log")
 outer_log = OUTER_LOG.fn
 
-SECOND_INPUTS = ("difference", "area")
+SECOND_INPUTS = ("difference", "area", "rate")
+"""Readings of the FLC's second input (``controller.fac.second_input``), by code 0, 1, 2."""
 
 
 class NoOuterLoop(NamedTuple):
@@ -88,8 +91,24 @@ class FAC(NamedTuple):
         ``[e_f half-width N, delta e_f half-width N, output scale m]``.
     conj_min : bool
         Minimum t-norm (else the product), for both systems.
-    area : bool
-        Second input: the trapezoidal area of ``e_f`` instead of its change.
+    second : int
+        Second input (index into :data:`SECOND_INPUTS`): 0 the change of ``e_f`` over
+        the outer period, 1 its trapezoidal area, 2 its rate (change / period, N/s).
+    period : int
+        Control periods per outer-loop step (``controller.fac.period_s``); the output
+        ``u_FAC`` is held in between.
+    u0_per_N : float
+        Bumpless start (``controller.bumpless_start``): at the first step every centre
+        is shifted by ``f_n(0) * u0_per_N = f_n(0) / (K_d1 * flc output scale)``, so the
+        FLC starts at the output that holds the measured force (``K_d1 u_FAC = f_n``);
+        0 leaves the centres as built.
+    core_e, core_de : float
+        Half-widths of the inverse model's dead zone (the core of its label at 0), in the
+        units of ``e_f`` (N) and of the second input.
+    core_gain : float
+        Integral action inside that dead zone (``controller.fac.core_integral_m_per_Ns``
+        divided by the FLC's output scale, 1/(N s)): there ``p = core_gain e_f T_outer``
+        instead of 0, which removes the steady force bias the dead zone leaves; 0: none.
     """
 
     inv_cores1: np.ndarray
@@ -100,7 +119,12 @@ class FAC(NamedTuple):
     flc_cores2: np.ndarray
     flc_scales: np.ndarray
     conj_min: bool
-    area: bool
+    second: int = 0
+    period: int = 1
+    u0_per_N: float = 0.0
+    core_e: float = 0.0
+    core_de: float = 0.0
+    core_gain: float = 0.0
 
 
 class FACState(NamedTuple):
@@ -110,7 +134,7 @@ class FACState(NamedTuple):
     ``e_f`` ascending); ``activations``: the rules' firing degrees at the last
     step; ``e_f_prev`` (1,): ``e_f(kT - T)``, N; ``started`` (1,): 1 after the
     first step; ``u_fac`` (1,): the output, m; ``p_learn`` (1,): the last centre
-    change.
+    change; ``tick`` (1,): control periods since the last outer-loop step.
     """
 
     centres: np.ndarray
@@ -119,34 +143,70 @@ class FACState(NamedTuple):
     started: np.ndarray
     u_fac: np.ndarray
     p_learn: np.ndarray
+    tick: np.ndarray
+
+
+def paper_centre_names(shape):
+    """The paper's names of the FLC centres in the internal (logged) order.
+
+    Internally rows (``e_f``) and columns (``delta e_f``) are in ascending label order
+    (N, Z, P); Table 3 numbers its rows from P down and its columns from N, so the
+    internal centre ``(i, j)`` is the paper's ``C_{(rows - i)(j + 1)}``: the logged
+    order of a 3 x 3 FLC is C31, C32, C33, C21, C22, C23, C11, C12, C13.
+    """
+    return tuple(f"C{shape[0] - i}{j + 1}" for i in range(shape[0]) for j in range(shape[1]))
+
+
+def paper_order(shape):
+    """Indices into the internal (logged) centres that list them as the paper does:
+    C11, C12, ..., C33 (Table 3 read row by row)."""
+    names = paper_centre_names(shape)
+    return sorted(range(len(names)), key=lambda k: names[k])
 
 
 def fac_signals(shape):
-    """Signals of the FAC for an FLC with ``shape`` = (rows, columns) of centres."""
-    labels = tuple(f"C{i + 1}{j + 1} [-]" for i in range(shape[0]) for j in range(shape[1]))
+    """Signals of the FAC for an FLC with ``shape`` = (rows, columns) of centres
+    (columns named as in the paper's Table 3, :func:`paper_centre_names`)."""
+    labels = tuple(f"{name} [-]" for name in paper_centre_names(shape))
     return (Signal("u_fac", "m"), Signal("p_learn", "-"),
             Signal("centres", "-", shape[0] * shape[1], labels))
 
 
 @nb.njit(inline="always", **JIT)
-def fac_step(params, state, T, e_f):
-    """One FAC step on the force error ``e_f`` (N); returns ``u_FAC`` (m).
+def fac_step(params, state, T, e_f, f_n):
+    """One FAC step on the force error ``e_f`` (N) every ``params.period`` control
+    periods ``T`` (s); returns ``u_FAC`` (m), held in between.
 
     Updates the centres, the activations and the memory of ``state`` in place.
+    ``f_n`` (N) is the measured force, used only by the bumpless start.
     """
+    tick = state.tick[0]
+    state.tick[0] = tick + 1.0
+    if tick > 0.0:
+        if tick + 1.0 >= params.period:
+            state.tick[0] = 0.0
+        return state.u_fac[0]
+    if params.period <= 1:
+        state.tick[0] = 0.0
+    To = T * params.period
     has_prev = state.started[0] > 0.0
     e_f_prev = state.e_f_prev[0]
+    centres = state.centres
     if not has_prev:
         de = 0.0
-    elif params.area:
-        de = 0.5 * (e_f + e_f_prev) * T
+        if params.u0_per_N != 0.0:
+            for i in range(centres.shape[0]):
+                centres[i] += f_n * params.u0_per_N
+    elif params.second == 1:
+        de = 0.5 * (e_f + e_f_prev) * To
+    elif params.second == 2:
+        de = (e_f - e_f_prev) / To
     else:
         de = e_f - e_f_prev
     p = 0.0
     ni2 = params.inv_cores2.shape[0] // 2
     nl1 = params.flc_cores1.shape[0] // 2
     nl2 = params.flc_cores2.shape[0] // 2
-    centres = state.centres
     act = state.activations
     nl = nl1 * nl2
     inv = params.inv_scales
@@ -155,6 +215,9 @@ def fac_step(params, state, T, e_f):
         p = ts2_flat(params.inv_cores1, 0, params.inv_cores1.shape[0] // 2, params.inv_cores2,
                      0, ni2, params.inv_centres, 0, inv[0], inv[1], inv[2], params.conj_min,
                      e_f, de)[0]
+        if params.core_gain != 0.0:
+            if (abs(e_f) <= params.core_e) & (abs(de) <= params.core_de):
+                p += params.core_gain * e_f * To
         for i in range(nl):
             if act[i] > 0.0:
                 centres[i] += p
@@ -179,7 +242,7 @@ def fac_step(params, state, T, e_f):
 @nb.njit(inline="always", **JIT)
 def _fac(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1):
     # x_c = x + u_FAC along x1 (12), held over the period
-    u = fac_step(params, state, T, f_d - f_n)
+    u = fac_step(params, state, T, f_d - f_n, f_n)
     return x1 + u, 0.0, 0.0, True
 
 
@@ -192,8 +255,19 @@ def _log_fac(params, state, log, k, cols, b):
         log[k, cols[b + 2] + i] = state.centres[i]
 
 
-def fac_params(inverse_model, flc, second_input="difference"):
-    """:class:`FAC` and its initial centres (nl1, nl2) from the two fuzzy systems."""
+def _zero_core(cores, scale):
+    """Half-width (physical units) of the core of the label that holds 0, or 0."""
+    for a, b in np.asarray(cores, float):
+        if a <= 0.0 <= b:
+            return float(min(-a, b) * scale)
+    return 0.0
+
+
+def fac_params(inverse_model, flc, second_input="difference", period=1, u0_per_N=0.0,
+               core_integral=0.0):
+    """:class:`FAC` and its initial centres (nl1, nl2) from the two fuzzy systems
+    (``period``: control periods per outer step; ``u0_per_N``: see :class:`FAC`;
+    ``core_integral``: the dead zone's integral action, m/(N s))."""
     i, fl = inverse_model.compiled(), flc.compiled()
     if len(i.cores) != 2 or len(fl.cores) != 2:
         raise ValueError("inverse_model and flc need two inputs")
@@ -206,14 +280,30 @@ def fac_params(inverse_model, flc, second_input="difference"):
                  np.array([*i.input_scales, i.output_scale], float),
                  flat(fl.cores[0]), flat(fl.cores[1]),
                  np.array([*fl.input_scales, fl.output_scale], float),
-                 bool(fl.conj_min), second_input == "area")
+                 bool(fl.conj_min), SECOND_INPUTS.index(second_input), int(period),
+                 float(u0_per_N), _zero_core(i.cores[0], i.input_scales[0]),
+                 _zero_core(i.cores[1], i.input_scales[1]),
+                 float(core_integral) / float(fl.output_scale))
     return params, np.array(fl.centres, dtype=float)
 
 
 def fac_state(centres0):
     n = centres0.size
     return FACState(centres0.ravel().copy(), np.zeros(n), np.zeros(1), np.zeros(1),
-                    np.zeros(1), np.zeros(1))
+                    np.zeros(1), np.zeros(1), np.zeros(1))
+
+
+def outer_period(period_s, T):
+    """Control periods per outer-loop step for ``controller.fac.period_s`` (0: every
+    period); raises ValueError unless it is a whole number of control periods ``T``."""
+    if period_s == 0:
+        return 1
+    k = round(period_s / T)
+    if k < 1 or abs(k * T - period_s) > 1e-9 * max(period_s, T):
+        raise ValueError(f"controller.fac.period_s: {period_s!r} s is not a whole number of "
+                         f"control periods ({T!r} s); allowed: 0 or k / control_rate_hz, "
+                         "k = 1, 2, ...")
+    return int(k)
 
 
 # ---- builders (see controllers/registry.py) -------------------------------------------
@@ -224,6 +314,10 @@ def build_none(ctx):
 
 def build_fac(ctx):
     """The FAC of the scenario's ``controller.fac`` section and fuzzy systems."""
+    c = ctx.config
+    flc_out = ctx.fuzzy["flc"].compiled().output_scale
+    u0 = 1.0 / (ctx.vector("Kd")[0] * flc_out) if c["bumpless_start"] else 0.0
     params, centres0 = fac_params(ctx.fuzzy["inverse_model"], ctx.fuzzy["flc"],
-                                  ctx.config["fac"]["second_input"])
+                                  c["fac"]["second_input"], outer_period(c["fac"]["period_s"], ctx.T),
+                                  u0, c["fac"]["core_integral_m_per_Ns"])
     return params, fac_state(centres0), fac_signals(centres0.shape)

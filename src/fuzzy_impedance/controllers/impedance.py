@@ -34,11 +34,27 @@ class ImpedanceGains(NamedTuple):
         Desired damping, N s/m.
     Kd : (m,) float64
         Desired stiffness, N/m.
+    literal_surface : bool
+        Along a direction whose reference is re-sampled every period (``x1`` under an
+        outer loop), equation (3) with ``e`` itself in its damping term (the paper's
+        text, ``controller.fsmc.surface = "literal"``); else with ``int(de)``
+        (``"integral"``, see :func:`impedance_error_1`).
+    rate_velocity : bool
+        Along that direction, ``de`` is the rate of ``e = -u_FAC`` (the literal
+        ``de_x = -du_FAC/dt`` of equation 13, a backward difference over the period;
+        ``controller.fac.velocity = "reference-rate"``); else the measured velocity
+        against the held ``x_c`` (``"measured"``).
+    bumpless : bool
+        At the first step, start ``int(e)`` at the value that makes ``s = 0`` in every
+        direction (``controller.bumpless_start``): no robust-term kick at t = 0.
     """
 
     Md: np.ndarray
     Bd: np.ndarray
     Kd: np.ndarray
+    literal_surface: bool = False
+    rate_velocity: bool = False
+    bumpless: bool = False
 
 
 class ImpedanceState(NamedTuple):
@@ -46,7 +62,7 @@ class ImpedanceState(NamedTuple):
 
     ``int_f`` (N s), ``int_e`` (m s) and ``int_de`` (m) are the running
     integrals of ``f_e``, ``e`` and ``de``; ``e`` (m), ``s`` (m/s) and
-    ``xdd_s`` (m/s^2) the last outputs.
+    ``xdd_s`` (m/s^2) the last outputs; ``started`` (1,) is 1 after the first step.
     """
 
     int_f: np.ndarray
@@ -55,6 +71,7 @@ class ImpedanceState(NamedTuple):
     e: np.ndarray
     s: np.ndarray
     xdd_s: np.ndarray
+    started: np.ndarray
 
 
 def signals(m):
@@ -63,14 +80,14 @@ def signals(m):
 
 
 def initial_state(m):
-    return ImpedanceState(*(np.zeros(m) for _ in ImpedanceState._fields))
+    return ImpedanceState(*(np.zeros(m) for _ in ImpedanceState._fields[:-1]), np.zeros(1))
 
 
 @nb.njit(**JIT)
-def impedance_error_1(Md, Bd, Kd, x, xd, x_r, xd_r, xdd_r, f_e, int_f, int_e, int_de, held):
+def impedance_error_1(Md, Bd, Kd, x, de, x_r, xdd_r, f_e, int_f, int_e, int_de, held):
     """One direction of the law; returns ``(e, s, xdd_s)``.
 
-    With ``e = x - x_r`` (diagonal gains):
+    With ``e = x - x_r`` and the velocity error ``de`` (diagonal gains):
 
     * equation (3): ``s = de + Bd/Md e + 1/Md int(f_e) + Kd/Md int(e)``
     * equation (6): ``xd_s = xd - s``; its derivative, the acceleration the
@@ -86,10 +103,10 @@ def impedance_error_1(Md, Bd, Kd, x, xd, x_r, xd_r, xdd_r, f_e, int_f, int_e, in
     not the integral of ``de``, so equation (3) is used with ``int(de)`` in place
     of ``e`` in its damping term. This keeps ``ds/dt = -sigma / Md`` exactly; with
     ``e`` itself the sliding surface would demand the undamped
-    ``Md xdd = Kd u_FAC + Bd du_FAC/dt - f_e`` (docs/paper-notes.md).
+    ``Md xdd = Kd u_FAC + Bd du_FAC/dt - f_e`` (docs/paper-notes.md); pass
+    ``held = False`` for that literal reading.
     """
     e = x - x_r
-    de = xd - xd_r
     e_damp = int_de if held else e
     return (e, de + (Bd * e_damp + int_f + Kd * int_e) / Md,
             xdd_r - (Bd * de + Kd * e + f_e) / Md)
@@ -115,15 +132,30 @@ def impedance_step(gains, state, T, x, xd, xr, xdr, xddr, fe, held_first):
     held_first : bool
         The reference of ``x1`` is re-sampled every period (an outer loop drives it).
     """
+    first = state.started[0] == 0.0
+    rate = held_first & gains.rate_velocity
+    # the velocity error of x1 under the outer loop: measured (x_c held over the period)
+    # or the backward difference of e = -u_FAC (equation 13 as printed; 0 at the start)
+    de0 = xd[0] - xdr[0]
+    if rate:
+        de0 = 0.0 if first else ((x[0] - xr[0]) - state.e[0]) / T
     for i in range(gains.Md.shape[0]):
+        de = de0 if i == 0 else xd[i] - xdr[i]
         state.int_f[i] += fe[i] * T
         state.int_e[i] += (x[i] - xr[i]) * T
-        state.int_de[i] += (xd[i] - xdr[i]) * T
+        state.int_de[i] += de * T
     for i in range(gains.Md.shape[0]):
-        held = held_first if i == 0 else False
-        e, s, xdd_s = impedance_error_1(gains.Md[i], gains.Bd[i], gains.Kd[i], x[i], xd[i],
-                                        xr[i], xdr[i], xddr[i], fe[i], state.int_f[i],
+        held = held_first & (i == 0) & (not gains.literal_surface)
+        de = de0 if i == 0 else xd[i] - xdr[i]
+        e, s, xdd_s = impedance_error_1(gains.Md[i], gains.Bd[i], gains.Kd[i], x[i], de,
+                                        xr[i], xddr[i], fe[i], state.int_f[i],
                                         state.int_e[i], state.int_de[i], held)
+        if first & gains.bumpless:
+            # bumpless start: int(e) starts where s(0) = 0 (equivalently, eq. (3)'s
+            # integrals run from a virtual rest state consistent with the measured one)
+            state.int_e[i] -= s * gains.Md[i] / gains.Kd[i]
+            s = 0.0
         state.e[i] = e
         state.s[i] = s
         state.xdd_s[i] = xdd_s
+    state.started[0] = 1.0

@@ -596,7 +596,7 @@ def puma560(tip_mass: float = 0.0, coulomb_velocity: float = 0.0) -> RobotModel:
 
 
 def perturbed(model, low: float = 1.1, high: float = 1.3,
-              rng: np.random.Generator | None = None):
+              rng: np.random.Generator | None = None, motor: bool = False):
     """Copy of ``model`` with scaled link masses and inertia tensors.
 
     ``n`` mass factors (one per link) are drawn first, then ``n`` inertia
@@ -612,6 +612,10 @@ def perturbed(model, low: float = 1.1, high: float = 1.3,
     rng : numpy.random.Generator, optional
         Random source (seeded by the caller); a fresh unseeded generator if
         ``None``.
+    motor : bool
+        Also scale the motor inertias ``Jm`` by ``n`` further factors, drawn after
+        the link factors (which are therefore the same as without it); recorded as
+        ``perturbation["motor_inertia"]``.
 
     Returns
     -------
@@ -630,13 +634,19 @@ def perturbed(model, low: float = 1.1, high: float = 1.3,
     n = model.n
     fm = rng.uniform(low, high, size=n)
     fi = rng.uniform(low, high, size=n)
+    factors = {"mass": [float(x) for x in fm], "inertia": [float(x) for x in fi]}
+    extra = {}
+    if motor:
+        fj = rng.uniform(low, high, size=n)
+        extra["Jm"] = np.asarray(model.Jm, float) * fj
+        factors["motor_inertia"] = [float(x) for x in fj]
     return dataclasses.replace(
         model,
         name=model.name + " (perturbed)",
         mass=model.mass * fm,
         inertia=model.inertia * fi[:, None, None],
-        perturbation={"mass": [float(x) for x in fm],
-                      "inertia": [float(x) for x in fi]},
+        perturbation=factors,
+        **extra,
     )
 
 
