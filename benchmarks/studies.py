@@ -106,7 +106,6 @@ def dask_speedup(runs, duration_s):
     for n, key in ((1, "one_worker_s"), (2, "two_workers_s")):
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                           dashboard_address=None) as cl, Client(cl) as client:
-            _timed(_spec(2 * n, 0.01, seed=4), Dask(client))  # each worker loads the kernels
             out[key] = _timed(spec, Dask(client))
     out["speedup"] = out["one_worker_s"] / out["two_workers_s"]
     return out

@@ -182,9 +182,10 @@ def _dh_frames(a, d, alpha, theta):
     return R, o
 
 
-def _reference_mass_matrix(a, d, alpha, theta, mass, com, inertia, armature):
-    """``sum_i m_i Jv_i^T Jv_i + Jw_i^T I_i Jw_i + diag(G^2 Jm)`` (slow)."""
-    R, o = _dh_frames(a, d, alpha, theta)
+def _reference_mass_matrix(frames, mass, com, inertia, armature):
+    """``sum_i m_i Jv_i^T Jv_i + Jw_i^T I_i Jw_i + diag(G^2 Jm)`` (slow) at the pose whose
+    ``frames = _dh_frames(a, d, alpha, theta)`` are given."""
+    R, o = frames
     M = np.diag(np.asarray(armature, dtype=np.float64))
     for i in range(3):
         c = o[i + 1] + R[i + 1] @ com[i]
@@ -204,9 +205,9 @@ def _reference_mass_matrix(a, d, alpha, theta, mass, com, inertia, armature):
     return M
 
 
-def _reference_first_moment(a, d, alpha, theta, mass, com):
-    """First moment of the arm about o_0, frame-1 components (slow)."""
-    R, o = _dh_frames(a, d, alpha, theta)
+def _reference_first_moment(frames, mass, com):
+    """First moment of the arm about o_0, frame-1 components (slow), at ``frames``."""
+    R, o = frames
     F = np.zeros(3)
     for i in range(3):
         F += mass[i] * (o[i + 1] + R[i + 1] @ com[i] - o[0])
@@ -250,7 +251,7 @@ _COEFFICIENTS = {}
 def _closed_form_coefficients(a, d, alpha, mass, com, inertia, armature):
     """Identify the closed-form coefficients (memoised on the parameters' bytes).
 
-    The identification takes about 10 ms; a scenario builds the same nominal model
+    The identification takes about 3 ms; a scenario builds the same nominal model
     every run (and the same plant for the same seed), so the result is kept.
     """
     key = b"".join(np.ascontiguousarray(x, dtype=np.float64).tobytes()
@@ -263,6 +264,25 @@ def _closed_form_coefficients(a, d, alpha, mass, com, inertia, armature):
     return mc.copy(), gc.copy()
 
 
+_GRIDS = {}
+
+
+def _grid(a, d, alpha):
+    """The identification grid of an arm's geometry: the basis at every grid point and the
+    DH frames there (they depend on the geometry only: memoised, so a new set of inertial
+    parameters, a study's next plant seed, costs only the mass-dependent part)."""
+    key = b"".join(np.ascontiguousarray(x, dtype=np.float64).tobytes() for x in (a, d, alpha))
+    if key not in _GRIDS:
+        if len(_GRIDS) > 64:
+            _GRIDS.clear()
+        n = 7  # grid points per angle (harmonics up to 2 need >= 5)
+        grid = 2.0 * math.pi * (np.arange(n) + 0.25) / n
+        pts = [(th2, th3) for th2 in grid for th3 in grid]
+        _GRIDS[key] = (np.array([_basis(t2, t3) for t2, t3 in pts]),
+                       [_dh_frames(a, d, alpha, np.array([0.0, t2, t3])) for t2, t3 in pts])
+    return _GRIDS[key]
+
+
 def _identify(a, d, alpha, mass, com, inertia, armature):
     """Identify the closed-form coefficients (see the layout comment).
 
@@ -273,17 +293,11 @@ def _identify(a, d, alpha, mass, com, inertia, armature):
     gc : ndarray (5, 3)
         First-moment coefficients A0..A4.
     """
-    n = 7  # grid points per angle (harmonics up to 2 need >= 5)
-    grid = 2.0 * math.pi * (np.arange(n) + 0.25) / n
-    phis, ms, fs = [], [], []
-    for th2 in grid:
-        for th3 in grid:
-            th = np.array([0.0, th2, th3])
-            phis.append(_basis(th2, th3))
-            ms.append(_reference_mass_matrix(a, d, alpha, th, mass, com,
-                                             inertia, armature))
-            fs.append(_reference_first_moment(a, d, alpha, th, mass, com))
-    Phi = np.array(phis)
+    Phi, frames = _grid(a, d, alpha)
+    ms, fs = [], []
+    for fr in frames:
+        ms.append(_reference_mass_matrix(fr, mass, com, inertia, armature))
+        fs.append(_reference_first_moment(fr, mass, com))
     Ms = np.array(ms)
     Fs = np.array(fs)
     scale_m = 1.0 + float(np.max(np.abs(Ms)))

@@ -16,8 +16,10 @@ run is a deterministic function of its scenario).
   its worker twice is recorded as ``failed``. Nothing else is lost.
 * :class:`Dask` submits them to a ``distributed`` cluster (an address, an
   existing ``Client``, or ``local:N`` for a ``LocalCluster`` of N single-threaded
-  worker processes); the base scenario is scattered once to every worker; Dask
-  retries a run whose worker died once, then it is recorded as ``failed``.
+  worker processes); every worker compiles or loads the loops first (all at once,
+  :func:`warm_up`); the base scenario is scattered once to every worker; runs
+  travel in small batches, and Dask retries a batch whose worker died once, then
+  its runs are recorded as ``failed``.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ STATUSES = ("completed", "diverged", "invalid", "error", "failed")
 worker died twice (``failed``)."""
 
 _DROP = set(metrics.TIMING_KEYS) | {"controller", "status", "status_reason", "scenario"}
-_WINDOW = 4  # runs in flight per worker
+_WINDOW = 4  # runs (Dask: batches) in flight per worker
+DASK_BATCH = 8
 CONNECT_TIMEOUT_S = 5
 
 
@@ -181,9 +184,8 @@ class LocalPool:
 # ---------------------------------------------------------------------------------------
 # Dask distributed
 # ---------------------------------------------------------------------------------------
-def _dask_task(base, task):
-    tid, over, ctrl = task
-    return tid, run_one(base, over, ctrl)
+def _dask_batch(base, batch):
+    return [(tid, run_one(base, over, ctrl)) for tid, over, ctrl in batch]
 
 
 class Dask:
@@ -191,7 +193,9 @@ class Dask:
 
     ``scheduler``: a scheduler address (``tcp://host:8786``), ``"local:N"`` (start a
     ``LocalCluster`` of N worker processes, one thread each, closed afterwards), or a
-    ``distributed.Client``.
+    ``distributed.Client``. Runs travel in batches of at most :data:`DASK_BATCH` (a
+    Dask task costs the scheduler about a millisecond, a 4 s run about 4 ms); a batch
+    whose worker died is retried once, then its runs are recorded as ``failed``.
     """
 
     def __init__(self, scheduler):
@@ -221,26 +225,32 @@ class Dask:
     def run(self, base, tasks):
         from distributed import as_completed
 
-        todo = collections.deque(tasks)
-        base_f = self.client.scatter([base], broadcast=True, hash=False)[0]  # a dict would scatter its items
-        window = as_completed()
-        ids = {}
+        tasks = list(tasks)
+        # every worker compiles or loads the loops now, all at once, not inside its first batch
+        self.client.run(warm_up, base, list(dict.fromkeys(t[2] for t in tasks)))
+        size = max(1, min(DASK_BATCH, len(tasks) // (8 * self.workers)))
+        batches = collections.deque(tasks[i:i + size] for i in range(0, len(tasks), size))
+        base_f = self.client.scatter([base], broadcast=True, hash=False)[0]  # not its items
+        window = as_completed(with_results=True, raise_errors=False)
+        sent = {}
 
         def submit():
-            task = todo.popleft()
-            f = self.client.submit(_dask_task, base_f, task, retries=1, pure=False)
-            ids[f.key] = task[0]
+            batch = batches.popleft()
+            f = self.client.submit(_dask_batch, base_f, batch, retries=1, pure=False)
+            sent[f.key] = batch
             window.add(f)
 
-        for _ in range(min(len(todo), self.workers * _WINDOW)):
+        for _ in range(min(len(batches), self.workers * _WINDOW)):
             submit()
-        for f in window:
-            tid = ids.pop(f.key)
-            try:
-                yield f.result()
-            except Exception as exc:  # noqa: BLE001 - KilledWorker after the retry, ...
-                yield tid, failed_row(f"its Dask worker failed twice ({type(exc).__name__})")
-            if todo:
+        for f, rows in window:
+            batch = sent.pop(f.key)
+            if f.status == "finished":
+                yield from rows
+            else:  # KilledWorker after the retry, ...
+                why = f"its Dask worker failed twice ({type(rows).__name__})"
+                for tid, _, _ in batch:
+                    yield tid, failed_row(why)
+            if batches:
                 submit()
 
     def close(self):
