@@ -370,9 +370,9 @@ def comparison(results):
         axs[0, 0].plot(r.t, r["f_n"], label=f"{names[i]} ({ef[i]:.2f} N RMS)", **style(names[i], i))
         axs[1, 0].plot(r.t, ep[i], label=f"{names[i]} ({ep_rms[i]:.2f} mm RMS)", **style(names[i], i))
     axs[0, 0].set_ylabel("normal force $f_n$ [N]")
-    axs[0, 0].set_title("normal force, every controller", fontsize=10)
+    axs[0, 0].set_title("normal force", fontsize=10)
     axs[1, 0].set_ylabel("tangential error [mm]")
-    axs[1, 0].set_title("path error, every controller", fontsize=10)
+    axs[1, 0].set_title("path error", fontsize=10)
 
     gf = _good(ef)
     for i in gf:
@@ -381,13 +381,15 @@ def comparison(results):
                        **style(names[i], i))
     axs[0, 1].axhline(0.0, color="k", lw=0.8)
     axs[0, 1].set_ylabel("force error $f_d - f_n$ [N]")
-    axs[0, 1].set_title("zoom: force error of " + ", ".join(names[i] for i in gf), fontsize=10)
+    axs[0, 1].set_title("zoom: force error of the controllers within 1/4 of the worst RMS",
+                        fontsize=10)
     gp = _good(ep_rms)
     for i in gp:
         axs[1, 1].plot(results[i].t, ep[i], label=f"{names[i]} ({ep_rms[i]:.2f} mm RMS)",
                        **style(names[i], i))
     axs[1, 1].set_ylabel("tangential error [mm]")
-    axs[1, 1].set_title("zoom: path error of " + ", ".join(names[i] for i in gp), fontsize=10)
+    axs[1, 1].set_title("zoom: path error of the controllers within 1/4 of the worst RMS",
+                        fontsize=10)
     for ax in axs.ravel():
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper left" if ax in axs[:, 0] else "best")
