@@ -1,17 +1,10 @@
 """Studies: many runs of sampled scenarios, every controller on the same samples.
 
->>> from fuzzy_impedance import study
->>> spec = study.parse({"study": {"controllers": ["impedance", "fsmc+fac"], "samples": 2,
-...                               "seed": 1, "set": {"duration_s": 0.5},
-...                               "vary": {"environment.mismatch_deg": {"uniform": [-10, 10]}}}})
->>> runs = study.run(spec, workers=1)
->>> list(runs[["sample", "controller", "status"]].itertuples(index=False, name=None))
-[(0, 'impedance', 'completed'), (0, 'fsmc+fac', 'completed'), (1, 'impedance', 'completed'), (1, 'fsmc+fac', 'completed')]
-
 :func:`run` returns the runs table (a pandas DataFrame, one row per run: ``sample``,
 ``controller``, each varied key, ``status``, ``status_reason``, every metric), and,
 given a folder, writes it there with the summary and the figures
-(:func:`write`). The study file's format is in :mod:`.spec` and ``docs/studies.md``.
+(:func:`write`). The study file's format is in :mod:`.spec`; ``docs/studies.md`` has a
+runnable example (executed by the test suite).
 
 Runs are journalled as they finish (``runs.partial.jsonl`` in the folder, one
 strict-JSON line each), so an interrupted study (Ctrl-C, a killed process, a lost
