@@ -183,8 +183,13 @@ def test_an_interrupted_study_resumes_to_the_same_table(small, tmp_path):
     assert len(lines) == spec.n_runs and all(json.loads(x) for x in lines)
 
 
-def test_a_dying_worker_loses_only_its_run(small, tmp_path, monkeypatch):
+@pytest.mark.parametrize("size", [1, 3])
+def test_a_dying_worker_loses_only_its_run(small, tmp_path, monkeypatch, size):
     spec, df = small
+    import collections
+
+    monkeypatch.setattr(execute, "batches", lambda tasks, workers: collections.deque(
+        tasks[i:i + size] for i in range(0, len(tasks), size)))
     flag = tmp_path / "died-once"
     real = execute.run_one
 

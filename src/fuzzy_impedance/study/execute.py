@@ -10,9 +10,10 @@ run is a deterministic function of its scenario).
 * :class:`LocalPool` runs them on ``workers`` processes (forked where the OS has
   it). The loops are compiled (or loaded from numba's cache) once, in this
   process, before the workers are forked (:func:`warm_up`); each worker receives
-  the base scenario once and then only its samples' overrides. A worker that
-  dies takes the pool down with it: the runs that were in flight are re-run one
-  at a time in a fresh pool, so the one that killed it is found; a run that kills
+  the base scenario once and then batches of its samples' overrides
+  (:func:`batches`). A worker that dies takes the pool down with it: the runs
+  that were in flight are re-run one at a time in a fresh pool, so the one that
+  killed it is found; a run that kills
   its worker twice is recorded as ``failed``. Nothing else is lost.
 * :class:`Dask` submits them to a ``distributed`` cluster (an address, an
   existing ``Client``, or ``local:N`` for a ``LocalCluster`` of N single-threaded
@@ -38,8 +39,8 @@ STATUSES = ("completed", "diverged", "invalid", "error", "failed")
 worker died twice (``failed``)."""
 
 _DROP = set(metrics.TIMING_KEYS) | {"controller", "status", "status_reason", "scenario"}
-_WINDOW = 4  # runs (Dask: batches) in flight per worker
-DASK_BATCH = 8
+_WINDOW = 4  # batches in flight per worker
+BATCH = 8
 CONNECT_TIMEOUT_S = 5
 
 
@@ -106,9 +107,16 @@ def _init_worker(base, parent):
     _BASE = base
 
 
-def _pool_task(task):
-    tid, over, ctrl = task
-    return tid, run_one(_BASE, over, ctrl)
+def _pool_batch(batch):
+    return [(tid, run_one(_BASE, over, ctrl)) for tid, over, ctrl in batch]
+
+
+def batches(tasks, workers):
+    """``tasks`` in batches of at most :data:`BATCH` (fewer when there are few tasks, so
+    that every worker gets several): a task costs the pool or the scheduler about a
+    millisecond, a 4 s run about 4 ms."""
+    size = max(1, min(BATCH, len(tasks) // (8 * workers)))
+    return collections.deque(tasks[i:i + size] for i in range(0, len(tasks), size))
 
 
 def warm_up(base, controllers):
@@ -139,8 +147,9 @@ class LocalPool:
         return self._pool
 
     def run(self, base, tasks):
-        todo = collections.deque(tasks)
-        warm_up(base, dict.fromkeys(t[2] for t in todo))
+        tasks = list(tasks)
+        warm_up(base, dict.fromkeys(t[2] for t in tasks))
+        todo = batches(tasks, self.workers)
         suspects = collections.deque()  # in flight when a worker died: re-run one at a time
         while todo or suspects:
             alone = bool(suspects)
@@ -151,21 +160,22 @@ class LocalPool:
             broken = False
             while (queue or inflight) and not broken:
                 while queue and len(inflight) < limit:
-                    task = queue.popleft()
-                    inflight[pool.submit(_pool_task, task)] = task
+                    batch = queue.popleft()
+                    inflight[pool.submit(_pool_batch, batch)] = batch
                 done, _ = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
                 for f in done:
-                    task = inflight.pop(f)
+                    batch = inflight.pop(f)
                     try:
-                        yield f.result()
+                        yield from f.result()
                     except cf.process.BrokenProcessPool:
                         broken = True
                         if alone:  # it killed its worker twice
-                            yield task[0], failed_row("its worker process died twice")
+                            yield batch[0][0], failed_row("its worker process died twice")
                         else:
-                            suspects.append(task)
+                            suspects.extend([t] for t in batch)
             if broken:  # the runs still in flight died with the pool: suspects too
-                suspects.extend(sorted(inflight.values(), key=lambda t: t[0]))
+                for batch in sorted(inflight.values(), key=lambda b: b[0][0]):
+                    suspects.extend([t] for t in batch)
         self.close()
 
     def close(self):
@@ -193,9 +203,8 @@ class Dask:
 
     ``scheduler``: a scheduler address (``tcp://host:8786``), ``"local:N"`` (start a
     ``LocalCluster`` of N worker processes, one thread each, closed afterwards), or a
-    ``distributed.Client``. Runs travel in batches of at most :data:`DASK_BATCH` (a
-    Dask task costs the scheduler about a millisecond, a 4 s run about 4 ms); a batch
-    whose worker died is retried once, then its runs are recorded as ``failed``.
+    ``distributed.Client``. Runs travel in batches (:func:`batches`); a batch whose worker
+    died is retried once, then its runs are recorded as ``failed``.
     """
 
     def __init__(self, scheduler):
@@ -228,19 +237,18 @@ class Dask:
         tasks = list(tasks)
         # every worker compiles or loads the loops now, all at once, not inside its first batch
         self.client.run(warm_up, base, list(dict.fromkeys(t[2] for t in tasks)))
-        size = max(1, min(DASK_BATCH, len(tasks) // (8 * self.workers)))
-        batches = collections.deque(tasks[i:i + size] for i in range(0, len(tasks), size))
+        todo = batches(tasks, self.workers)
         base_f = self.client.scatter([base], broadcast=True, hash=False)[0]  # not its items
         window = as_completed(with_results=True, raise_errors=False)
         sent = {}
 
         def submit():
-            batch = batches.popleft()
+            batch = todo.popleft()
             f = self.client.submit(_dask_batch, base_f, batch, retries=1, pure=False)
             sent[f.key] = batch
             window.add(f)
 
-        for _ in range(min(len(batches), self.workers * _WINDOW)):
+        for _ in range(min(len(todo), self.workers * _WINDOW)):
             submit()
         for f, rows in window:
             batch = sent.pop(f.key)
@@ -250,7 +258,7 @@ class Dask:
                 why = f"its Dask worker failed twice ({type(rows).__name__})"
                 for tid, _, _ in batch:
                     yield tid, failed_row(why)
-            if batches:
+            if todo:
                 submit()
 
     def close(self):
