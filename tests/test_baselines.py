@@ -104,9 +104,8 @@ def test_keeps_contact_over_the_mismatch(mismatch):
         assert m["force_rms_error_N"] < 2.0, name
 
 
-def test_lee_buss_bounds_are_checked():
-    with pytest.raises(ValueError, match="stiffness_min"):
-        simulate(scenario.load(None, ["duration_s=0.01", "controller.lee_buss.stiffness_min=10",
-                                      "controller.lee_buss.stiffness_max=5"]),
-                 controller="lee-buss")
+def test_lee_buss_bounds_are_checked_at_load():
+    with pytest.raises(scenario.ScenarioError, match="stiffness_min: 10 N/m is above"):
+        scenario.load(None, ["controller.lee_buss.stiffness_min=10",
+                             "controller.lee_buss.stiffness_max=5"])
     assert baselines.LEE_BUSS_MIN_DISTANCE_M > 0

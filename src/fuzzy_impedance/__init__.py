@@ -47,8 +47,8 @@ _EXPORTS = {
 
 _SUBMODULES = frozenset({
     "actuator", "blocks", "cli", "controllers", "disturbance", "environment", "experiments",
-    "fuzzy", "metrics", "outputs", "plant", "plots", "reproduce", "result", "robot", "scenario",
-    "sensors", "simulate", "system", "taskframe", "trajectory",
+    "faults", "fuzzy", "metrics", "outputs", "plant", "plots", "reproduce", "result", "robot",
+    "scenario", "sensors", "simulate", "study", "system", "taskframe", "trajectory",
 })
 """Submodules reachable as attributes without an import statement (``fi.plots``)."""
 

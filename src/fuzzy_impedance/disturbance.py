@@ -8,9 +8,16 @@ Two hooks, dispatched on the disturbance's parameter type (see
     :class:`~fuzzy_impedance.sensors.Measurement` the controller gets.
 ``disturb_torque(params, state, t, tau)``
     After the actuator: may change the torque (n,) N m applied to the plant.
+``disturb_log(params, state, log, k, cols, b)``
+    Optional (:func:`register_log`; a block without one logs nothing): write the
+    block's signals into row ``k`` of ``log``; ``cols[b + i]`` is the first column of
+    its i-th signal (the declarations are the system's ``disturbance_signals``).
 
 :class:`NoDisturbance` does nothing. A fault is one module with its parameter
-and state classes and its two hooks registered (``docs/extending.md``).
+and state classes and its two hooks registered (``docs/extending.md``); the
+scenario's ``faults`` are one such block, :class:`fuzzy_impedance.faults.FaultSet`.
+Each run starts from a fresh copy of the system's ``disturbance_state``
+(:func:`fresh`).
 """
 
 from __future__ import annotations
@@ -18,6 +25,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numba as nb
+import numpy as np
+from numba.extending import overload
 
 from .blocks import Slot
 from ._jit import JIT
@@ -30,6 +39,43 @@ disturb_measurement = DISTURB_MEASUREMENT.fn
 disturb_torque = DISTURB_TORQUE.fn
 
 SIGNALS = ()
+
+_LOG_STEPS = {}
+
+
+def register_log(params_class, step):
+    """``step(params, state, log, k, cols, b)`` writes the signals of ``params_class``'s
+    block (compiled); blocks without one log nothing."""
+    _LOG_STEPS[params_class] = step
+
+
+def disturb_log(params, state, log, k, cols, b):
+    """Write the disturbance block's signals (compiled code only)."""
+    raise TypeError("disturb_log: compiled code only")
+
+
+def _no_log(params, state, log, k, cols, b):
+    pass
+
+
+@overload(disturb_log, jit_options=dict(JIT, cache=False))
+def _disturb_log(params, state, log, k, cols, b):
+    step = _LOG_STEPS.get(getattr(params, "instance_class", None))
+    if step is None:
+        return _no_log
+    env = {"_step": step}
+    exec("def _impl(params, state, log, k, cols, b):\n"
+         "    return _step(params, state, log, k, cols, b)\n", env)
+    return env["_impl"]
+
+
+def fresh(state):
+    """A copy of a disturbance state (NamedTuple of arrays and tuples) to run from."""
+    if isinstance(state, np.ndarray):
+        return state.copy()
+    if isinstance(state, tuple):
+        return type(state)(*(fresh(x) for x in state))
+    return state
 
 
 class NoDisturbance(NamedTuple):

@@ -114,6 +114,7 @@ SCHEMA = {
     "output.format": ("choice:csv,parquet", "-", '"csv" or "parquet"', "File format of the time series: timeseries.csv, or timeseries.parquet (pyarrow, float64 columns named as the CSV's, full precision; pip install pyarrow)."),
     "output.log_every": ("int>=1", "control periods", "integer 1 to 1e6", "Log one row every this many control periods (rows at t = 0, log_every T, 2 log_every T, ...): timeseries.csv and the in-memory log shrink by this factor; the metrics are then taken over the logged rows (docs/outputs.md)."),
     "controller.fuzzy": ("table", "-", "tables fsmc / inverse_model / flc, each with keys of data/fuzzy_systems.toml (inverse_model and flc: one conjunction, set by controller.fac.conjunction)", "Optional overrides of the fuzzy systems (same layout as data/fuzzy_systems.toml): rule tables, centres, cores."),
+    "faults": ("faults", "-", "a list of at most 100 tables (`[[faults]]` in a file, `--set 'faults=[{kind=\"force_noise\", std_N=0.5}]'`), each with kind = force_noise (std_N), force_bias (bias_N), force_drift (rate_N_per_s), force_stuck, force_dropout, force_spikes (rate_hz, amplitude_N), force_saturation (range_N), force_filter (cutoff_hz), encoder_quantization (resolution_rad), encoder_noise (std_rad), torque_pulse (joint, amplitude_Nm) or torque_scale (factor); optional start_s, end_s > start_s (s, 0 to 1e6) and seed (integer >= 0); errors name the table as faults[1], faults[2], ...", "Sensor and actuator faults, each over [start_s, end_s) (default: the whole run), seeded from seed or plant.seed: units, models and what they log in docs/faults.md. [] (default): the ideal cell."),
 }
 
 _DEFAULT_FILE = "default_scenario.toml"
@@ -253,7 +254,7 @@ def _fmt(v):
     return repr(v)
 
 
-def _check(key, kind, allowed, v):
+def _check(key, kind, allowed, v, arm=None):
     def bad(msg=None):
         return ScenarioError(f"{key}: {msg or f'got {v!r}'}; allowed: {allowed}")
 
@@ -265,6 +266,12 @@ def _check(key, kind, allowed, v):
         if not isinstance(v, dict):
             raise bad()
         return v
+    if kind == "faults":  # the arm's number of joints is needed: see _validate
+        from .faults import validate
+        from .robot import REGISTRY
+
+        entry = REGISTRY[arm]
+        return validate(v, entry.n, entry.name)
     if kind.startswith("choice:"):
         if not isinstance(v, str) or v not in kind[7:].split(","):
             raise bad()
@@ -364,6 +371,16 @@ def _unknown(key, value=None):
     return ScenarioError(f"{key}: unknown scenario key{hint}; see docs/scenario.md")
 
 
+def _fault_columns(d):
+    """Columns the scenario's faults add to the log."""
+    if not d.get("faults"):
+        return 0
+    from .faults import signal_columns
+    from .robot import REGISTRY
+
+    return signal_columns(d["faults"], REGISTRY[d["plant"]["model"]].n)
+
+
 def _start_values(rows, interpolation):
     """The value of a breakpoint schedule at t = 0 (held before the first breakpoint)."""
     t = np.array([r[0] for r in rows])
@@ -395,7 +412,8 @@ def log_bytes(scenario):
     """Estimated size of the in-memory log of a scenario (or its dict), bytes."""
     d = scenario.data if isinstance(scenario, Scenario) else scenario
     steps = round(d["duration_s"] * d["control_rate_hz"])
-    return log_rows(steps, d["output"]["log_every"]) * log_columns(fuzzy_systems(d)) * 8
+    return log_rows(steps, d["output"]["log_every"]) * (log_columns(fuzzy_systems(d))
+                                                        + _fault_columns(d)) * 8
 
 
 def _validate(d):
@@ -406,7 +424,9 @@ def _validate(d):
     for key, (kind, _unit, allowed, _doc) in SCHEMA.items():
         if key not in flat:
             raise ScenarioError(f"{key}: missing; allowed: {allowed}")
-        v = _check(key, kind, allowed, flat[key])
+        # plant.model comes before faults in SCHEMA: the faults are checked for its joints
+        v = _check(key, kind, allowed, flat[key],
+                   arm=d["plant"]["model"] if kind == "faults" else None)
         _in_range(key, allowed, v)
         _set(d, key, v)
     # directions: scaled before the norm, so no overflow or underflow (components are bounded)
@@ -428,12 +448,17 @@ def _validate(d):
     if steps > MAX_STEPS:
         raise ScenarioError(f"duration_s: {_fmt(T)} s at control_rate_hz = {_fmt(rate)} is {steps:.3g} "
                             f"control periods; allowed: {allowed}")
-    cols = log_columns(systems)
+    cols = log_columns(systems) + _fault_columns(d)
     if log_rows(steps, d["output"]["log_every"]) * cols * 8 > MAX_LOG_BYTES:
         raise ScenarioError(f"duration_s: {_fmt(T)} s at control_rate_hz = {_fmt(rate)} needs a log of "
                             f"{log_rows(steps, d['output']['log_every']):.3g} rows x {cols} columns x 8 bytes = "
                             f"{log_rows(steps, d['output']['log_every']) * cols * 8 / 2**30:.3g} GiB; "
                             f"allowed: {allowed}")
+    lb = d["controller"]["lee_buss"]
+    if lb["stiffness_min"] > lb["stiffness_max"]:
+        raise ScenarioError(f"controller.lee_buss.stiffness_min: {_fmt(lb['stiffness_min'])} N/m is "
+                            f"above controller.lee_buss.stiffness_max = {_fmt(lb['stiffness_max'])} "
+                            "N/m; allowed: at most stiffness_max")
     ps = d["controller"]["fac"]["period_s"]
     if ps > 0 and (round(ps * rate) < 1 or abs(round(ps * rate) / rate - ps) > 1e-9 * ps):
         raise ScenarioError(f"controller.fac.period_s: {_fmt(ps)} s is not a whole number of control "
@@ -673,6 +698,8 @@ def load(path=None, overrides=(), base=None):
         Unreadable or malformed file, unknown key, wrong type or range.
     """
     d = copy.deepcopy(base) if base is not None else _default_dict()
+    if isinstance(d, dict):  # a scenario written before the faults key had none
+        d.setdefault("faults", [])
     if path is not None:
         text = read_file(path)
         try:

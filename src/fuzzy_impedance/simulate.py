@@ -36,7 +36,7 @@ from . import plant as pb
 from .actuator import actuate, signals as actuator_signals
 from .blocks import Signal
 from .controllers.base import controller_step, log_controller
-from .disturbance import disturb_measurement, disturb_torque
+from .disturbance import disturb_log, disturb_measurement, disturb_torque, fresh
 from .environment import stiffness
 from .result import Result
 from .scenario import Scenario
@@ -47,8 +47,9 @@ from ._jit import JIT
 
 TIME_SIGNALS = (Signal("t", "s", 1),)
 
-LOG_ORDER = ("t", "q", "qd", "tau", "p", "p_d", "f_contact", "f_n", "f_d", "s", "K_fz", "u_fac",
-             "p_learn", "e_task", "normal", "saturated", "centres")
+LOG_ORDER = ("t", "q", "q_meas", "qd", "tau", "tau_fault", "p", "p_d", "f_contact", "f_meas",
+             "f_dropped", "f_n", "f_d", "s", "K_fz", "u_fac", "p_learn", "e_task", "normal",
+             "saturated", "centres", "faults_active")
 """Column order of the log; signals of blocks not listed here follow, in block order."""
 
 class Watch(NamedTuple):
@@ -97,7 +98,7 @@ def run_kernel(arm, contact, sensors, disturbance, dstate, path, force, actuator
     ``pstate`` (PlantState) holds the plant's state at ``k0 T`` and ends at the state
     after the last period run; ``cstate`` the controller's. ``cols`` holds the first
     column of every declared signal, ``bases`` the index in ``cols`` of each block's
-    first signal (time, plant, actuator, references, controller).
+    first signal (time, plant, actuator, references, controller, disturbance).
 
     Returns
     -------
@@ -107,7 +108,7 @@ def run_kernel(arm, contact, sensors, disturbance, dstate, path, force, actuator
         the tip went through the surface; the row of that period is logged).
     """
     h = T / substeps
-    bt, bp, ba, br, bc = bases[0], bases[1], bases[2], bases[3], bases[4]
+    bt, bp, ba, br, bc, bd = bases[0], bases[1], bases[2], bases[3], bases[4], bases[5]
     n = tau.shape[0]
     for k in range(k0, k1):
         t = k * T
@@ -129,6 +130,7 @@ def run_kernel(arm, contact, sensors, disturbance, dstate, path, force, actuator
                 log[r, cols[br] + i] = ref.p[i]
             log[r, cols[br + 1]] = ref.f_d
             log_controller(cparams, cstate, log, r, cols, bc)
+            disturb_log(disturbance, dstate, log, r, cols, bd)
         pb.plant_advance(arm, contact, t, h, substeps, pstate, tau, out)
         code = 0
         for i in range(n):
@@ -157,13 +159,18 @@ def layout(system: System):
         In column order (:data:`LOG_ORDER`).
     cols : (n_signals,) int64
         First column of every signal, in *block* order (time, plant, actuator,
-        references, controller), the order the compiled loop writes them.
-    bases : (5,) int64
+        references, controller, disturbance), the order the compiled loop writes them.
+    bases : (6,) int64
         Index in ``cols`` of each block's first signal.
     """
     n = system.q0.shape[0]
+    need = getattr(system.disturbance, "n_signals", None)  # a block that logs (faults)
+    if need is not None and need != len(system.disturbance_signals):
+        raise ValueError(f"system.disturbance_signals: {len(system.disturbance_signals)} "
+                         f"signals, the disturbance writes {need}; build the system from "
+                         "a scenario's faults, or set disturbance_signals with it")
     blocks = [TIME_SIGNALS, pb.signals(n), actuator_signals(n), REFERENCE_SIGNALS,
-              system.controller.signals_declared]
+              system.controller.signals_declared, tuple(system.disturbance_signals)]
     declared = [s for blk in blocks for s in blk]
     rank = {name: i for i, name in enumerate(LOG_ORDER)}
     order = sorted(range(len(declared)),
@@ -235,7 +242,7 @@ def simulate(scenario: Scenario | System, *, controller: str | None = None,
     n = system.q0.shape[0]
     pstate = pb.PlantState(system.q0.copy(), system.qd0.copy())
     head = (system.compiled_plant, system.environment.params(), system.sensors,
-            system.disturbance, system.disturbance_state, system.path, system.force,
+            system.disturbance, fresh(system.disturbance_state), system.path, system.force,
             system.actuator, ctrl.params, ctrl.state, sc.control_period, sc["rk4_substeps"],
             pstate, pb.plant_output(), measurement(n), np.zeros((3, 3)), np.zeros(n), log,
             cols, bases, divergence_watch(system), every)

@@ -46,6 +46,11 @@ class System:
     controller : Controller
     actuator : Actuator
     sensors, disturbance, disturbance_state : NamedTuple
+        The disturbance is :class:`~fuzzy_impedance.disturbance.NoDisturbance`, or the
+        scenario's ``faults`` as one :class:`~fuzzy_impedance.faults.FaultSet` (each run
+        starts from a fresh copy of ``disturbance_state``).
+    disturbance_signals : tuple of Signal
+        What the disturbance block logs (none without faults).
     q0, qd0 : (n,) float64
         Initial joint state.
     """
@@ -64,6 +69,7 @@ class System:
     sensors: tuple = IdealSensors()
     disturbance: tuple = NoDisturbance()
     disturbance_state: tuple = NoDisturbanceState()
+    disturbance_signals: tuple = ()
     compiled_plant: tuple = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -177,5 +183,12 @@ def build(scenario: Scenario, controller: str | None = None) -> System:
     ctrl = ctl.make(name, ctx, frame, planned.normal, env["nominal_stiffness"], posture,
                     np.array(entry.task_axes))
     actuator = Actuator(np.asarray(plant.tau_max, float).copy(), bool(pl["torque_limits"]))
+    extra = {}
+    if scenario.data["faults"]:  # else NoDisturbance: the loop without faults, unchanged
+        from . import faults
+
+        dist, dstate, dsignals = faults.build(scenario.data["faults"], n, scenario.control_period,
+                                              pl["seed"])
+        extra = dict(disturbance=dist, disturbance_state=dstate, disturbance_signals=dsignals)
     return System(scenario, plant, nominal, planned, environment, path, force, ctrl, actuator,
-                  q0, np.zeros(n), compiled_plant=compiled_plant(plant))
+                  q0, np.zeros(n), compiled_plant=compiled_plant(plant), **extra)

@@ -286,11 +286,7 @@ LEE_BUSS_SIGNALS = (Signal("lee_buss_K", "N/m"),)
 
 def build_lee_buss(ctx):
     """``controller.lee_buss``: ``(params, state, signals)``."""
-    c = ctx.config["lee_buss"]
-    if c["stiffness_min"] > c["stiffness_max"]:
-        raise ValueError(f"controller.lee_buss.stiffness_min: {c['stiffness_min']!r} N/m is above "
-                         f"stiffness_max ({c['stiffness_max']!r} N/m); allowed: at most "
-                         "stiffness_max")
+    c = ctx.config["lee_buss"]  # stiffness_min <= stiffness_max is checked at load
     p = LeeBuss(float(c["gamma"]), float(c["reference_depth_m"]), float(c["stiffness_min"]),
                 float(c["stiffness_max"]), float(ctx.vector("Kd")[0]))
     return p, LeeBussState(_memory(), np.zeros(1), np.zeros(1)), LEE_BUSS_SIGNALS

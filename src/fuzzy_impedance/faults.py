@@ -1,0 +1,586 @@
+"""Sensor and actuator faults: the scenario's ``faults`` list as one disturbance block.
+
+A scenario's ``faults`` key is a list of tables (``[[faults]]`` in a file), each with a
+``kind``, an optional window ``start_s`` / ``end_s`` (default: the whole run), an
+optional ``seed`` and the kind's parameters (:data:`KINDS`; ``docs/faults.md``).
+:func:`validate` checks such a list (one-line :class:`ScenarioError` naming e.g.
+``faults[2].std_N``; tables are numbered from 1) and :func:`build` turns it into
+
+* :class:`FaultSet`, the parameters: one row per fault (its kind code, window and
+  parameters), whatever the combination, so every combination of faults is the
+  same numba type and the loop compiles once per controller for all of them;
+* :class:`FaultState`, the state: each fault's random generator, filter and
+  stuck-value memory, and what the controller saw (logged);
+* the signals it logs (``f_meas``, ``faults_active``, and ``f_dropped``, ``q_meas``,
+  ``tau_fault`` when a fault of that family is present).
+
+The block fills the disturbance slot (:mod:`fuzzy_impedance.disturbance`): its
+``disturb_measurement`` hook applies the force and encoder faults after the
+sensors, ``disturb_torque`` the torque faults after the actuator, ``disturb_log``
+writes its signals. With no faults the system keeps
+:class:`~fuzzy_impedance.disturbance.NoDisturbance` and the loop is the one without
+this module.
+
+Faults apply in a fixed order, the order of the signal chain, whatever their order
+in the list (:data:`ORDER`): at the strain gauges the offsets (bias, drift) and the
+noise, the range's clipping, the sensor's own low-pass (which so filters the noise),
+then on the link the spikes, the stuck value and the dropout; encoder noise before
+the quantisation; the torque scale before the pulse.
+
+Random numbers come from a splitmix64 generator per fault, in the state (never
+numpy's global generator, which is per thread and not per run); Gaussian numbers
+by Marsaglia's polar method. A fault's generator is seeded from its ``seed``, or else from
+``plant.seed`` and the fault's place in the list: the same scenario gives the same
+bytes.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from . import disturbance
+from .blocks import Signal
+from ._jit import JIT, JIT_ALLOC
+
+# ---------------------------------------------------------------------------------------
+# the kinds: parameters, in the order the faults are applied
+# ---------------------------------------------------------------------------------------
+ORDER = ("force_bias", "force_drift", "force_noise", "force_saturation", "force_filter",
+         "force_spikes", "force_stuck", "force_dropout", "encoder_noise",
+         "encoder_quantization", "torque_scale", "torque_pulse")
+"""Every kind, in the order of application (the signal chain); a kind's code is its index.
+The measurement kinds come first, the encoder quantisation last of them, then the torque
+kinds (the compiled hooks rely on it)."""
+(FORCE_BIAS, FORCE_DRIFT, FORCE_NOISE, FORCE_SATURATION, FORCE_FILTER, FORCE_SPIKES,
+ FORCE_STUCK, FORCE_DROPOUT, ENCODER_NOISE, ENCODER_QUANTIZATION, TORQUE_SCALE,
+ TORQUE_PULSE) = range(len(ORDER))
+assert ENCODER_QUANTIZATION == TORQUE_SCALE - 1 and TORQUE_PULSE == len(ORDER) - 1
+
+MAX_FORCE = 1e4
+MAX_TIME = 1e6
+MAX_FAULTS = 100
+
+# kind -> {parameter: (check, (low, high), unit, allowed)}: check is one of "num",
+# "num>=0", "num>0", "vec3", "joint" (1 to n), "factor" (a number or n of them)
+KINDS = {
+    "force_noise": {"std_N": ("num>=0", (0.0, MAX_FORCE), "N",
+                              "a number from 0 to 10000 (N, standard deviation per axis)")},
+    "force_bias": {"bias_N": ("vec3", (-MAX_FORCE, MAX_FORCE), "N",
+                              "3 numbers within +-10000 (N, sensor axes = base axes)")},
+    "force_drift": {"rate_N_per_s": ("vec3", (-MAX_FORCE, MAX_FORCE), "N/s",
+                                     "3 numbers within +-10000 (N/s, sensor axes = base axes)")},
+    "force_stuck": {},
+    "force_dropout": {},
+    "force_spikes": {"rate_hz": ("num>=0", (0.0, 1e6), "Hz", "a number from 0 to 1e6 (Hz, mean spikes per second)"),
+                     "amplitude_N": ("num>=0", (0.0, MAX_FORCE), "N", "a number from 0 to 10000 (N, magnitude of a spike)")},
+    "force_saturation": {"range_N": ("num>0", (0.0, MAX_FORCE), "N",
+                                     "a number > 0, at most 10000 (N, per axis)")},
+    "force_filter": {"cutoff_hz": ("num>0", (0.0, 1e6), "Hz", "a number > 0, at most 1e6 (Hz)")},
+    "encoder_quantization": {"resolution_rad": ("num>0", (0.0, 1.0), "rad",
+                                                "a number > 0, at most 1 (rad per count)")},
+    "encoder_noise": {"std_rad": ("num>=0", (0.0, 1.0), "rad",
+                                  "a number from 0 to 1 (rad, standard deviation per joint)")},
+    "torque_pulse": {"joint": ("joint", None, "-", "an integer joint number from 1 to {n}"),
+                     "amplitude_Nm": ("num", (-MAX_FORCE, MAX_FORCE), "N m",
+                                      "a number within +-10000 (N m, added to the joint's torque)")},
+    "torque_scale": {"factor": ("factor", (0.0, 10.0), "-",
+                                "a number from 0 to 10, or a list of {n} such numbers (one per joint)")},
+}
+assert set(KINDS) == set(ORDER)
+COMMON = {
+    "kind": "one of " + ", ".join(KINDS),
+    "start_s": "a number from 0 to 1e6 (s; default 0)",
+    "end_s": "a number > start_s, at most 1e6 (s; default: the end of the run)",
+    "seed": "an integer from 0 to 2^63 - 1 (default: from plant.seed and the fault's place)",
+}
+FAMILY = {k: k.split("_")[0] for k in KINDS}  # force, encoder, torque
+
+# ---------------------------------------------------------------------------------------
+# validation: plain Python, one-line errors like every scenario key
+# ---------------------------------------------------------------------------------------
+def _is_num(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _show(v):
+    """A value as given, on one line, not too long."""
+    s = repr(v)
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+def _name(k):
+    return k if isinstance(k, str) and k.isprintable() else repr(k)
+
+
+def validate(faults, n, model="the arm"):
+    """Check a scenario's ``faults`` list for an arm of ``n`` joints; return it normalised
+    (numbers as floats, vectors as lists of floats; only the keys given).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming ``faults[i].key`` (i from 1), the value and what is allowed.
+    """
+    from .scenario import SCHEMA, ScenarioError
+
+    if not isinstance(faults, list):
+        raise ScenarioError(f"faults: got {_show(faults)}; allowed: {SCHEMA['faults'][2]}")
+    if len(faults) > MAX_FAULTS:
+        raise ScenarioError(f"faults: {len(faults)} tables; allowed: at most {MAX_FAULTS}")
+    out = []
+    for i, tab in enumerate(faults, 1):
+        where = f"faults[{i}]"
+        if not isinstance(tab, dict):
+            raise ScenarioError(f"{where}: got {_show(tab)}; allowed: a table with kind = "
+                                f"{COMMON['kind']} and the kind's parameters")
+        if "kind" not in tab:
+            raise ScenarioError(f"{where}.kind: missing; allowed: {COMMON['kind']}")
+        kind = tab["kind"]
+        if not isinstance(kind, str) or kind not in KINDS:
+            near = difflib.get_close_matches(kind, list(KINDS), n=1) if isinstance(kind, str) else []
+            hint = f" (did you mean {near[0]}?)" if near else ""
+            raise ScenarioError(f"{where}.kind: got {_show(kind)}{hint}; allowed: {COMMON['kind']}")
+        params = KINDS[kind]
+        known = ["kind", "start_s", "end_s", "seed", *params]
+        for key in tab:
+            if key not in known:
+                near = difflib.get_close_matches(key, known, n=1) if isinstance(key, str) else []
+                hint = f" (did you mean {near[0]}?)" if near else ""
+                raise ScenarioError(f"{where}.{_name(key)}: unknown parameter of {kind}{hint}; "
+                                    f"allowed: {', '.join(known)}")
+        norm = {"kind": kind}
+        for key in ("start_s", "end_s"):
+            if key in tab:
+                v = tab[key]
+                if not _is_num(v) or v < 0 or v > MAX_TIME:
+                    raise ScenarioError(f"{where}.{key}: got {_show(v)}; allowed: {COMMON[key]}")
+                norm[key] = float(v)
+        if "end_s" in norm and norm["end_s"] <= norm.get("start_s", 0.0):
+            raise ScenarioError(f"{where}.end_s: got {_show(tab['end_s'])}, not after start_s = "
+                                f"{norm.get('start_s', 0.0):g}; allowed: {COMMON['end_s']}")
+        if "seed" in tab:
+            v = tab["seed"]
+            if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v < 2**63:
+                raise ScenarioError(f"{where}.seed: got {_show(v)}; allowed: {COMMON['seed']}")
+            norm["seed"] = v
+        for key, (check, rng, _unit, allowed) in params.items():
+            allowed = allowed.replace("{n}", str(n))
+            if key not in tab:
+                raise ScenarioError(f"{where}.{key}: missing (a parameter of {kind}); allowed: {allowed}")
+            norm[key] = _param(f"{where}.{key}", check, rng, allowed, tab[key], n, model)
+        out.append(norm)
+    return out
+
+
+def _param(key, check, rng, allowed, v, n, model):
+    from .scenario import ScenarioError
+
+    def bad(extra=""):
+        return ScenarioError(f"{key}: got {_show(v)}{extra}; allowed: {allowed}")
+
+    def in_range(x):
+        lo, hi = rng
+        return lo <= x <= hi
+
+    if check == "joint":
+        if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= n:
+            raise bad(f" ({model} has {n} joints)" if isinstance(v, int) and not isinstance(v, bool) else "")
+        return v
+    if check == "vec3":
+        if not isinstance(v, list) or len(v) != 3 or not all(_is_num(x) and in_range(x) for x in v):
+            raise bad()
+        return [float(x) for x in v]
+    if check == "factor":
+        if _is_num(v) and in_range(v):
+            return float(v)
+        if isinstance(v, list) and len(v) == n and all(_is_num(x) and in_range(x) for x in v):
+            return [float(x) for x in v]
+        raise bad(f" ({model} has {n} joints)" if isinstance(v, list) else "")
+    if not _is_num(v) or not in_range(v) or (check == "num>0" and v <= 0):
+        raise bad()
+    return float(v)
+
+
+def signal_columns(faults, n):
+    """Columns the signals of a (valid) ``faults`` list add to the log."""
+    return sum(s.width for s in signals(faults, n))
+
+
+def signals(faults, n):
+    """The :class:`Signal` declarations of the block for a (valid) ``faults`` list."""
+    if not faults:
+        return ()
+    fams = {FAMILY[f["kind"]] for f in faults}
+    out = [Signal("f_meas", "N", 3), Signal("faults_active", "-", 1)]
+    if any(f["kind"] == "force_dropout" for f in faults):
+        out.append(Signal("f_dropped", "-", 1))
+    if "encoder" in fams:
+        out.append(Signal("q_meas", "rad", n))
+    if "torque" in fams:
+        out.append(Signal("tau_fault", "N m", n))
+    return tuple(out)
+
+
+# ---------------------------------------------------------------------------------------
+# the block's parameters and state
+# ---------------------------------------------------------------------------------------
+# columns of FaultSet.p (then the torque scale, one column per joint)
+ON, OFF, T0, V0, V1, V2, AMOUNT, COEF, JOINT, FACTOR = range(10)
+# columns of FaultState.mem
+STARTED, HELD, PREV, SPARE, HAS_SPARE = 0, 1, 4, 7, 8
+MEM = 9
+# entries of FaultState.out (then q_meas, n entries, then tau_fault, n entries)
+F_MEAS, F_DROPPED, ACTIVE, Q_MEAS = 0, 3, 4, 5
+
+
+class FaultSet(NamedTuple):
+    """Parameters of every fault of a run, one row per fault, rows in :data:`ORDER`.
+
+    ``kind`` (F,) int64: each row's code (an index of :data:`ORDER`). ``p`` (F, 9 + n)
+    float64, by column (module constants): ``ON``, ``OFF`` s -- the fault is active at
+    the control instants ``t`` with ``on <= t < off``, half a period before the first
+    and after the last instant of ``[start_s, end_s)``, so the window is whole
+    samples; ``T0`` s its ``start_s``; ``V0..V2`` ``bias_N`` or ``rate_N_per_s``;
+    ``AMOUNT`` its scalar parameter (``std_N``, ``amplitude_N``, ``range_N``,
+    ``resolution_rad``, ``std_rad``, ``amplitude_Nm``); ``COEF`` the filter's pole
+    ``exp(-2 pi cutoff T)`` or the spikes' probability per period ``1 - exp(-rate T)``;
+    ``JOINT`` the pulse's joint (0-based); ``FACTOR + i`` the torque scale of joint i.
+    ``log_dropped``, ``log_q``, ``log_tau``: which optional signals are logged.
+
+    Two arrays rather than one per parameter: each is passed to the compiled hooks
+    as some seven machine words, and at 1 kHz per-array argument passing was most
+    of the block's cost (docs/faults.md, speed).
+    """
+
+    kind: np.ndarray
+    p: np.ndarray
+    log_dropped: bool
+    log_q: bool
+    log_tau: bool
+
+    @property
+    def n_signals(self):
+        """How many signals the block writes (the system's ``disturbance_signals``)."""
+        return 2 + int(self.log_dropped) + int(self.log_q) + int(self.log_tau)
+
+
+class FaultState(NamedTuple):
+    """State of the faults. ``rng`` (F,) uint64: each fault's splitmix64 state.
+    ``mem`` (F, 9), by column: ``STARTED`` 1 once the window is entered, ``HELD..+2``
+    the filter's output or the stuck value, ``PREV..+2`` the filter's last input,
+    ``SPARE`` / ``HAS_SPARE`` the second normal number of the last pair. ``out``
+    (5 + 2 n,): what the controller saw, logged -- ``F_MEAS..+2`` the force, N (a
+    dropped sample: the last finite one), ``F_DROPPED`` 1 if this period's sample
+    was dropped, ``ACTIVE`` the faults active, then ``q_meas`` (n,) rad and
+    ``tau_fault`` (n,) N m (the torque the faults added to the actuator's); also as
+    the properties ``f_meas``, ``q_meas``, ``tau_fault``."""
+
+    rng: np.ndarray
+    mem: np.ndarray
+    out: np.ndarray
+
+    @property
+    def f_meas(self):
+        return self.out[F_MEAS:F_MEAS + 3]
+
+    @property
+    def q_meas(self):
+        n = (self.out.shape[0] - Q_MEAS) // 2
+        return self.out[Q_MEAS:Q_MEAS + n]
+
+    @property
+    def tau_fault(self):
+        n = (self.out.shape[0] - Q_MEAS) // 2
+        return self.out[Q_MEAS + n:]
+
+
+_MASK = (1 << 64) - 1
+
+
+def _mix(x):
+    """splitmix64's output function on a Python int (seeding)."""
+    x &= _MASK
+    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK
+    return x ^ (x >> 31)
+
+
+def seed_of(fault, index, plant_seed):
+    """The generator's initial state of the fault at ``index`` (0-based) of the list."""
+    if "seed" in fault:
+        return _mix(int(fault["seed"]) + 0x9E3779B97F4A7C15)
+    return _mix(_mix(int(plant_seed) + 0x9E3779B97F4A7C15) + index + 1)
+
+
+def build(faults, n, T, plant_seed):
+    """The block of a valid, non-empty ``faults`` list: ``(FaultSet, FaultState, signals)``.
+
+    ``n`` joints, ``T`` the control period (s), ``plant_seed`` the scenario's
+    ``plant.seed`` (the default seeds).
+    """
+    rows = sorted(range(len(faults)), key=lambda i: ORDER.index(faults[i]["kind"]))
+    F = len(rows)
+    kind = np.zeros(F, np.int64)
+    p = np.zeros((F, FACTOR + n))
+    p[:, OFF] = np.inf
+    p[:, FACTOR:] = 1.0
+    rng = np.zeros(F, np.uint64)
+    for r, i in enumerate(rows):
+        f = faults[i]
+        k = f["kind"]
+        kind[r] = ORDER.index(k)
+        start = f.get("start_s", 0.0)
+        p[r, T0] = start
+        # the window in whole control instants: k T with start_s <= k T < end_s
+        p[r, ON] = (math.ceil(start / T - 1e-9) - 0.5) * T
+        if "end_s" in f:
+            p[r, OFF] = (math.ceil(f["end_s"] / T - 1e-9) - 0.5) * T
+        if k == "force_bias":
+            p[r, V0:V2 + 1] = f["bias_N"]
+        elif k == "force_drift":
+            p[r, V0:V2 + 1] = f["rate_N_per_s"]
+        elif k == "force_noise":
+            p[r, AMOUNT] = f["std_N"]
+        elif k == "force_spikes":
+            p[r, AMOUNT] = f["amplitude_N"]
+            p[r, COEF] = -math.expm1(-f["rate_hz"] * T)
+        elif k == "force_saturation":
+            p[r, AMOUNT] = f["range_N"]
+        elif k == "force_filter":
+            p[r, COEF] = math.exp(-2.0 * math.pi * f["cutoff_hz"] * T)
+        elif k == "encoder_quantization":
+            p[r, AMOUNT] = f["resolution_rad"]
+        elif k == "encoder_noise":
+            p[r, AMOUNT] = f["std_rad"]
+        elif k == "torque_pulse":
+            p[r, JOINT] = f["joint"] - 1
+            p[r, AMOUNT] = f["amplitude_Nm"]
+        elif k == "torque_scale":
+            p[r, FACTOR:] = f["factor"]
+        rng[r] = np.uint64(seed_of(f, i, plant_seed))
+    sigs = signals(faults, n)
+    names = {s.name for s in sigs}
+    params = FaultSet(kind, p, "f_dropped" in names, "q_meas" in names, "tau_fault" in names)
+    state = FaultState(rng, np.zeros((F, MEM)), np.zeros(Q_MEAS + 2 * n))
+    return params, state, sigs
+
+
+# ---------------------------------------------------------------------------------------
+# compiled: the generator and the three hooks
+# ---------------------------------------------------------------------------------------
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30 = np.uint64(30)
+_S27 = np.uint64(27)
+_S31 = np.uint64(31)
+_S11 = np.uint64(11)
+_2M53 = 2.0 ** -53
+
+
+@nb.njit(inline="always", **JIT)
+def _uniform(rng, j):
+    """The next number in [0, 1) of fault ``j``'s splitmix64 generator (53 bits)."""
+    z = rng[j] + _GOLDEN
+    rng[j] = z
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    z = z ^ (z >> _S31)
+    return float(z >> _S11) * _2M53
+
+
+@nb.njit(inline="always", **JIT)
+def _normal(rng, mem, j):
+    """A standard normal number for fault ``j``: Marsaglia's polar method, the pair's
+    second number kept for the next call."""
+    if mem[j, HAS_SPARE] != 0.0:
+        mem[j, HAS_SPARE] = 0.0
+        return mem[j, SPARE]
+    u = 0.0
+    v = 0.0
+    s = 0.0
+    while (s >= 1.0) | (s == 0.0):
+        u = 2.0 * _uniform(rng, j) - 1.0
+        v = 2.0 * _uniform(rng, j) - 1.0
+        s = u * u + v * v
+    m = np.sqrt(-2.0 * np.log(s) / s)
+    mem[j, SPARE] = v * m
+    mem[j, HAS_SPARE] = 1.0
+    return u * m
+
+
+@nb.njit(inline="always", **JIT)
+def _measure(params, state, t, meas):
+    f = meas.f
+    q = meas.q
+    n = q.shape[0]
+    P = params.p
+    mem = state.mem
+    rng = state.rng
+    out = state.out
+    active = 0.0
+    for j in range(params.kind.shape[0]):
+        kd = params.kind[j]
+        if (t < P[j, ON]) | (t >= P[j, OFF]):
+            continue
+        active += 1.0
+        if kd >= TORQUE_SCALE:
+            continue
+        first = mem[j, STARTED] == 0.0
+        mem[j, STARTED] = 1.0
+        if kd == FORCE_FILTER:
+            a = P[j, COEF]
+            for i in range(3):
+                x = f[i]
+                if first:  # the filter's state starts at the force it is first given
+                    mem[j, HELD + i] = x
+                else:  # exact for the force held over the last period
+                    mem[j, HELD + i] = a * mem[j, HELD + i] + (1.0 - a) * mem[j, PREV + i]
+                mem[j, PREV + i] = x
+                f[i] = mem[j, HELD + i]
+        elif kd == FORCE_BIAS:
+            for i in range(3):
+                f[i] += P[j, V0 + i]
+        elif kd == FORCE_DRIFT:
+            dt = t - P[j, T0]
+            for i in range(3):
+                f[i] += P[j, V0 + i] * dt
+        elif kd == FORCE_NOISE:
+            sd = P[j, AMOUNT]
+            for i in range(3):
+                f[i] += sd * _normal(rng, mem, j)
+        elif kd == FORCE_SPIKES:
+            if _uniform(rng, j) < P[j, COEF]:
+                z0 = _normal(rng, mem, j)
+                z1 = _normal(rng, mem, j)
+                z2 = _normal(rng, mem, j)
+                r = np.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
+                if r > 0.0:
+                    g = P[j, AMOUNT] / r
+                    f[0] += g * z0
+                    f[1] += g * z1
+                    f[2] += g * z2
+        elif kd == FORCE_SATURATION:
+            lim = P[j, AMOUNT]
+            for i in range(3):
+                f[i] = min(max(f[i], -lim), lim)
+        elif kd == FORCE_STUCK:
+            for i in range(3):
+                if first:
+                    mem[j, HELD + i] = f[i]
+                f[i] = mem[j, HELD + i]
+        elif kd == FORCE_DROPOUT:
+            for i in range(3):
+                f[i] = np.nan
+        elif kd == ENCODER_NOISE:
+            sd = P[j, AMOUNT]
+            for i in range(n):
+                q[i] += sd * _normal(rng, mem, j)
+        else:  # ENCODER_QUANTIZATION: the nearest count
+            res = P[j, AMOUNT]
+            for i in range(n):
+                q[i] = res * np.floor(q[i] / res + 0.5)
+    out[ACTIVE] = active
+    if np.isfinite(f[0]) & np.isfinite(f[1]) & np.isfinite(f[2]):
+        for i in range(3):
+            out[F_MEAS + i] = f[i]
+        out[F_DROPPED] = 0.0
+    else:
+        out[F_DROPPED] = 1.0
+    if params.log_q:
+        for i in range(n):
+            out[Q_MEAS + i] = q[i]
+
+
+@nb.njit(inline="always", **JIT)
+def _torque(params, state, t, tau):
+    if not params.log_tau:  # no torque fault
+        return
+    n = tau.shape[0]
+    P = params.p
+    out = state.out
+    c = Q_MEAS + n
+    for i in range(n):
+        out[c + i] = tau[i]
+    for j in range(params.kind.shape[0]):
+        kd = params.kind[j]
+        if kd < TORQUE_SCALE:
+            continue
+        if (t < P[j, ON]) | (t >= P[j, OFF]):
+            continue
+        if kd == TORQUE_SCALE:
+            for i in range(n):
+                tau[i] *= P[j, FACTOR + i]
+        else:
+            tau[int(P[j, JOINT])] += P[j, AMOUNT]
+    for i in range(n):
+        out[c + i] = tau[i] - out[c + i]
+
+
+@nb.njit(inline="always", **JIT)
+def _log(params, state, log, k, cols, b):
+    out = state.out
+    c = cols[b]
+    for i in range(3):
+        log[k, c + i] = out[F_MEAS + i]
+    log[k, cols[b + 1]] = out[ACTIVE]
+    s = b + 2
+    if params.log_dropped:
+        log[k, cols[s]] = out[F_DROPPED]
+        s += 1
+    n = (out.shape[0] - Q_MEAS) // 2
+    if params.log_q:
+        c = cols[s]
+        for i in range(n):
+            log[k, c + i] = out[Q_MEAS + i]
+        s += 1
+    if params.log_tau:
+        c = cols[s]
+        for i in range(n):
+            log[k, c + i] = out[Q_MEAS + n + i]
+
+
+disturbance.DISTURB_MEASUREMENT.register(FaultSet)(_measure)
+disturbance.DISTURB_TORQUE.register(FaultSet)(_torque)
+disturbance.register_log(FaultSet, _log)
+
+
+# ---------------------------------------------------------------------------------------
+# the hooks from Python (tests, a deployment's own loop)
+# ---------------------------------------------------------------------------------------
+@nb.njit(**JIT_ALLOC)
+def _measure_py(params, state, t, meas):
+    _measure(params, state, t, meas)
+
+
+@nb.njit(**JIT_ALLOC)
+def _torque_py(params, state, t, tau):
+    _torque(params, state, t, tau)
+
+
+def measure(params, state, t, q, qd, f):
+    """Apply the measurement faults at time ``t`` (s) to copies of ``q``, ``qd`` (n,) and
+    ``f`` (3,); return the three arrays the controller would get. Advances ``state``."""
+    from .sensors import Measurement
+
+    n = (state.out.shape[0] - Q_MEAS) // 2
+    if np.shape(q) != (n,) or np.shape(qd) != (n,) or np.shape(f) != (3,):
+        raise ValueError(f"q and qd must have {n} entries, f 3")
+    meas = Measurement(np.array(q, float), np.array(qd, float), np.array(f, float))
+    _measure_py(params, state, float(t), meas)
+    return meas.q, meas.qd, meas.f
+
+
+def torque(params, state, t, tau):
+    """Apply the torque faults at time ``t`` (s) to a copy of ``tau`` (n,) N m; return it."""
+    n = (state.out.shape[0] - Q_MEAS) // 2
+    out = np.array(tau, float)
+    if out.shape != (n,):
+        raise ValueError(f"tau must have {n} entries")
+    _torque_py(params, state, float(t), out)
+    return out

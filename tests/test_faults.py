@@ -1,0 +1,320 @@
+"""Sensor and actuator faults (issue 10, part 1): the ``faults`` key and the FaultSet block.
+
+Every fault run here shares one compiled loop (FaultSet is one numba type whatever
+the faults): the short runs use ``duration_s = 1`` on the default controller, the
+survival runs the default 10 s scenario.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from fuzzy_impedance import cli, faults, metrics, scenario
+from fuzzy_impedance.disturbance import NoDisturbance
+from fuzzy_impedance.scenario import ScenarioError
+from fuzzy_impedance.simulate import simulate
+from fuzzy_impedance.system import build
+
+T = 0.001
+
+
+def _faults(*tables):
+    """A --set value for the faults key from Python dicts."""
+    def val(v):
+        if isinstance(v, str):
+            return f'"{v}"'
+        if isinstance(v, list):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        return repr(v)
+    return "faults=[" + ", ".join("{" + ", ".join(f"{k} = {val(v)}" for k, v in t.items()) + "}"
+                                  for t in tables) + "]"
+
+
+def run(*tables, duration=1.0, extra=()):
+    return simulate(scenario.load(None, [f"duration_s={duration}", _faults(*tables), *extra]))
+
+
+@pytest.fixture(scope="module")
+def clean():
+    return simulate(scenario.load(None, ["duration_s=1"]))
+
+
+def _window(r, start, end):
+    t = r["t"].ravel()
+    return (t >= start - T / 2) & (t < end - T / 2)
+
+
+def _true_meas(r):
+    return -r["f_contact"]  # what the ideal sensor delivers
+
+
+# ---------------------------------------------------------------------------------------
+# faults off changes nothing
+# ---------------------------------------------------------------------------------------
+def test_no_faults_is_no_disturbance_and_logs_nothing_new(clean):
+    system = build(scenario.load(None, ["duration_s=1"]))
+    assert isinstance(system.disturbance, NoDisturbance) and system.disturbance_signals == ()
+    assert not {"f_meas", "q_meas", "tau_fault", "faults_active"} & {s.name for s in clean.signals}
+
+
+def test_inactive_faults_change_no_signal_bit_for_bit(clean):
+    """Faults whose windows start after the run, and a torque scale of exactly 1: every
+    signal of the fault-free run is identical, byte for byte."""
+    r = run({"kind": "force_noise", "std_N": 1.0, "start_s": 5.0},
+            {"kind": "force_dropout", "start_s": 5.0},
+            {"kind": "encoder_noise", "std_rad": 0.01, "start_s": 5.0},
+            {"kind": "torque_pulse", "joint": 2, "amplitude_Nm": 5.0, "start_s": 5.0},
+            {"kind": "torque_scale", "factor": 1.0})
+    assert isinstance(r.system.disturbance, faults.FaultSet)
+    for s in clean.signals:
+        assert r[s.name].tobytes() == clean[s.name].tobytes(), s.name
+    np.testing.assert_array_equal(r["f_meas"], _true_meas(r))
+    np.testing.assert_array_equal(r["q_meas"], r["q"])
+    assert not r["tau_fault"].any() and (r["faults_active"] == 1.0).all()  # the scale only
+
+
+def test_a_fault_set_without_its_signals_is_refused():
+    import dataclasses
+
+    system = build(scenario.load(None, ["duration_s=0.1", _faults({"kind": "force_stuck"})]))
+    with pytest.raises(ValueError, match="disturbance_signals"):
+        simulate(dataclasses.replace(system, disturbance_signals=()))
+
+
+# ---------------------------------------------------------------------------------------
+# each kind does what it says
+# ---------------------------------------------------------------------------------------
+def test_bias_shifts_the_measurement_exactly_in_its_window():
+    bias = [1.0, -2.0, 3.0]
+    r = run({"kind": "force_bias", "bias_N": bias, "start_s": 0.3, "end_s": 0.6})
+    w = _window(r, 0.3, 0.6)
+    assert w.sum() == 300
+    np.testing.assert_allclose(r["f_meas"][w] - _true_meas(r)[w], np.tile(bias, (300, 1)),
+                               rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(r["f_meas"][~w], _true_meas(r)[~w])
+    np.testing.assert_array_equal(r["faults_active"].ravel(), w.astype(float))
+
+
+def test_drift_grows_linearly_from_start():
+    rate = [0.0, 1.0, -4.0]
+    r = run({"kind": "force_drift", "rate_N_per_s": rate, "start_s": 0.5})
+    w = _window(r, 0.5, 2.0)
+    dt = r["t"].ravel()[w] - 0.5
+    np.testing.assert_allclose(r["f_meas"][w] - _true_meas(r)[w], np.outer(dt, rate), atol=1e-12)
+    np.testing.assert_array_equal(r["f_meas"][~w], _true_meas(r)[~w])
+
+
+def test_stuck_holds_the_value_at_start():
+    r = run({"kind": "force_stuck", "start_s": 0.4, "end_s": 0.6})
+    w = _window(r, 0.4, 0.6)
+    k0 = np.flatnonzero(w)[0]
+    assert r["t"].ravel()[k0] == pytest.approx(0.4)
+    np.testing.assert_array_equal(r["f_meas"][w], np.tile(_true_meas(r)[k0], (w.sum(), 1)))
+    np.testing.assert_array_equal(r["f_meas"][~w], _true_meas(r)[~w])
+    assert np.ptp(_true_meas(r)[w][:, 2]) > 0.01  # the true force did move meanwhile
+
+
+def test_saturation_clips_at_the_range():
+    r = run({"kind": "force_saturation", "range_N": 3.0})
+    np.testing.assert_array_equal(r["f_meas"], np.clip(_true_meas(r), -3.0, 3.0))
+    assert (np.abs(_true_meas(r)) > 3.0).any()
+
+
+def test_filter_step_response_is_one_minus_exp():
+    """At the sampled instants the filter's step response is 1 - exp(-t / tau)."""
+    fc = 20.0
+    tau = 1.0 / (2 * math.pi * fc)
+    params, state, _ = faults.build([{"kind": "force_filter", "cutoff_hz": fc}], 3, T, 1)
+    q = np.zeros(3)
+    out = []
+    for k in range(200):
+        f = np.zeros(3) if k < 50 else np.array([1.0, -2.0, 0.5])
+        out.append(faults.measure(params, state, k * T, q, q, f)[2])
+    out = np.array(out)
+    m = np.arange(200) - 50
+    expect = np.where(m[:, None] > 0, 1.0 - np.exp(-np.maximum(m, 0)[:, None] * T / tau), 0.0)
+    np.testing.assert_allclose(out, expect * [1.0, -2.0, 0.5], rtol=1e-12, atol=1e-15)
+
+
+def test_filter_in_the_loop_is_the_same_recursion():
+    fc = 50.0
+    r = run({"kind": "force_filter", "cutoff_hz": fc})
+    a = math.exp(-2 * math.pi * fc * T)
+    x = _true_meas(r)
+    y = np.empty_like(x)
+    y[0] = x[0]
+    for k in range(1, len(x)):
+        y[k] = a * y[k - 1] + (1 - a) * x[k - 1]
+    np.testing.assert_allclose(r["f_meas"], y, rtol=0, atol=1e-12)
+
+
+def test_quantization_is_a_multiple_of_the_resolution():
+    res = 1e-3
+    r = run({"kind": "encoder_quantization", "resolution_rad": res})
+    counts = r["q_meas"] / res
+    np.testing.assert_allclose(counts, np.round(counts), rtol=0, atol=1e-6)
+    assert np.abs(r["q_meas"] - r["q"]).max() <= res / 2 * (1 + 1e-9)
+    assert (r["q_meas"] != r["q"]).all()
+
+
+def test_dropout_delivers_nan_and_the_controller_counts_it():
+    r = run({"kind": "force_dropout", "start_s": 0.5, "end_s": 0.55})
+    w = _window(r, 0.5, 0.55)
+    assert w.sum() == 50
+    np.testing.assert_array_equal(r["f_dropped"].ravel(), w.astype(float))
+    assert r.system.controller.state.sensor_faults[0] == 50.0
+    assert metrics.compute(r)["sensor_faults"] == 50
+    k0 = np.flatnonzero(w)[0]  # logged: the last finite sample the controller holds
+    np.testing.assert_array_equal(r["f_meas"][w], np.tile(_true_meas(r)[k0 - 1], (50, 1)))
+    assert np.isfinite(r.log).all()
+    # delivered to the controller: NaN
+    params, state, _ = faults.build([{"kind": "force_dropout", "start_s": 0.5, "end_s": 0.55}],
+                                    3, T, 1)
+    z = np.zeros(3)
+    assert np.isnan(faults.measure(params, state, 0.5, z, z, np.ones(3))[2]).all()
+    assert not np.isnan(faults.measure(params, state, 0.55, z, z, np.ones(3))[2]).any()
+
+
+def test_torque_scale_scales_the_applied_torque():
+    factor = [0.5, 1.0, 2.0]
+    r = run({"kind": "torque_scale", "factor": factor})
+    applied = r["tau"]
+    commanded = applied - r["tau_fault"]
+    np.testing.assert_allclose(applied, commanded * factor, rtol=1e-12, atol=1e-12)
+    params, state, _ = faults.build([{"kind": "torque_scale", "factor": factor}], 3, T, 1)
+    np.testing.assert_array_equal(faults.torque(params, state, 0.0, [3.0, -4.0, 5.0]),
+                                  [1.5, -4.0, 10.0])
+
+
+def test_torque_pulse_on_its_joint_and_window():
+    r = run({"kind": "torque_pulse", "joint": 2, "amplitude_Nm": -7.5, "start_s": 0.2, "end_s": 0.25})
+    w = _window(r, 0.2, 0.25)
+    np.testing.assert_array_equal(r["tau_fault"][:, 1], np.where(w, -7.5, 0.0))
+    assert not r["tau_fault"][:, [0, 2]].any()
+
+
+def test_noise_statistics_and_spikes():
+    r = run({"kind": "force_noise", "std_N": 0.5})
+    d = r["f_meas"] - _true_meas(r)
+    assert abs(d.mean()) < 0.05 and d.std() == pytest.approx(0.5, rel=0.05)
+    r = run({"kind": "force_spikes", "rate_hz": 20.0, "amplitude_N": 5.0})
+    d = np.linalg.norm(r["f_meas"] - _true_meas(r), axis=1)
+    hit = d > 0
+    assert 5 <= hit.sum() <= 40  # Poisson, mean 20
+    np.testing.assert_allclose(d[hit], 5.0, rtol=1e-9)
+    r = run({"kind": "encoder_noise", "std_rad": 1e-3})
+    assert (r["q_meas"] - r["q"]).std() == pytest.approx(1e-3, rel=0.1)
+
+
+def test_chain_order_the_sensor_filter_filters_its_noise():
+    """Listed filter-first, applied in the chain's order: noise at the gauges, then the
+    sensor's low-pass (docs/faults.md)."""
+    r = run({"kind": "force_filter", "cutoff_hz": 20.0}, {"kind": "force_noise", "std_N": 0.5})
+    assert [faults.ORDER[k] for k in r.system.disturbance.kind] == ["force_noise", "force_filter"]
+    step = np.diff(r["f_meas"], axis=0).std()  # unfiltered noise alone: 0.5 sqrt(2) = 0.71 N
+    assert step < 0.25 * 0.5 * math.sqrt(2)
+
+
+def test_seeded_faults_reproducible_byte_for_byte():
+    noise = {"kind": "force_noise", "std_N": 0.5}
+    a, b = run(noise), run(noise)
+    assert a.log.tobytes() == b.log.tobytes()
+    c = run(dict(noise, seed=12345))
+    assert c.log.tobytes() == run(dict(noise, seed=12345)).log.tobytes()
+    d = run(noise, extra=["plant.seed=2"])
+    for other in (c, d):
+        assert not np.array_equal(other["f_meas"] - _true_meas(other), a["f_meas"] - _true_meas(a))
+    # two faults of the same kind draw different numbers (seeded by their place)
+    _, state, _ = faults.build([noise, noise], 3, T, 1)
+    assert state.rng[0] != state.rng[1]
+
+
+# ---------------------------------------------------------------------------------------
+# the scenario key
+# ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("value, key, needle", [
+    ('[{kind="force_noize", std_N=0.5}]', "faults[1].kind", "'force_noize'"),
+    ('[{kind="force_noise", std=0.5}]', "faults[1].std", "std_N"),
+    ('[{kind="force_stuck"}, {kind="force_noise", std_N=-1}]', "faults[2].std_N", "-1"),
+    ('[{kind="force_noise", std_N="big"}]', "faults[1].std_N", "'big'"),
+    ('[{kind="force_noise"}]', "faults[1].std_N", "missing"),
+    ('[{kind="force_stuck", start_s=-0.5}]', "faults[1].start_s", "-0.5"),
+    ('[{kind="force_stuck", start_s=0.5, end_s=0.2}]', "faults[1].end_s", "0.2"),
+    ('[{kind="torque_pulse", joint=4, amplitude_Nm=1}]', "faults[1].joint", "4"),
+    ('[{kind="torque_scale", factor=[1, 1]}]', "faults[1].factor", "[1, 1]"),
+    ('[{kind="force_bias", bias_N=[0, 0]}]', "faults[1].bias_N", "[0, 0]"),
+    ('{kind="force_stuck"}', "faults", "kind"),
+    ('[3]', "faults[1]", "3"),
+])
+def test_bad_tables_one_line_naming_the_key(value, key, needle):
+    with pytest.raises(ScenarioError) as err:
+        scenario.load(None, [f"faults={value}"])
+    msg = str(err.value)
+    assert msg.startswith(key + ":") and needle in msg and "allowed:" in msg and "\n" not in msg
+
+
+def test_bad_table_exits_2_in_the_cli(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[faults]]\nkind = "force_noise"\nstd_N = -1.0\n')
+    assert cli.main(["run", str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "faults[1].std_N" in err and "-1" in err
+
+
+def test_file_tables_and_round_trip(tmp_path):
+    f = tmp_path / "f.toml"
+    f.write_text('[[faults]]\nkind = "force_bias"\nbias_N = [0, 0, 2]\nstart_s = 1\n\n'
+                 '[[faults]]\nkind = "torque_scale"\nfactor = [1, 0.9, 1]\n')
+    sc = scenario.load(f)
+    assert sc["faults"] == [{"kind": "force_bias", "bias_N": [0.0, 0.0, 2.0], "start_s": 1.0},
+                            {"kind": "torque_scale", "factor": [1.0, 0.9, 1.0]}]
+    f2 = tmp_path / "g.toml"
+    f2.write_text(sc.to_toml())
+    assert scenario.load(f2).data == sc.data
+
+
+def test_a_scenario_from_before_the_key_loads_without_faults():
+    old = scenario.default().to_dict()
+    del old["faults"]  # a metrics.json scenario written before issue 10
+    assert scenario.load(None, base=old).data == scenario.default().data
+
+
+# ---------------------------------------------------------------------------------------
+# the paper's controller on the default scenario under the faults of the issue
+# ---------------------------------------------------------------------------------------
+SURVIVE = {
+    "noise 0.5 N": {"kind": "force_noise", "std_N": 0.5},
+    "bias 2 N": {"kind": "force_bias", "bias_N": [0.0, 0.0, -2.0]},
+    "dropout 50 ms at the stiffness step": {"kind": "force_dropout", "start_s": 3.0, "end_s": 3.05},
+    "stuck 0.2 s at the force step": {"kind": "force_stuck", "start_s": 5.0, "end_s": 5.2},
+}
+
+
+@pytest.fixture(scope="module")
+def fault_free():
+    return metrics.compute(simulate(scenario.default()))
+
+
+def _survives(fault):
+    r = simulate(scenario.load(None, [_faults(fault)]))
+    return r, metrics.compute(r)
+
+
+@pytest.mark.parametrize("name", list(SURVIVE))
+def test_fsmc_fac_survives(name, fault_free):
+    """Finite, never out of contact, force RMS error at most 3x the fault-free run's
+    (the issue's criterion; the values measured are in docs/faults.md)."""
+    r, m = _survives(SURVIVE[name])
+    assert r.status == "completed" and np.isfinite(r.log).all()
+    assert m["contact_lost_s"] == 0.0
+    assert m["force_rms_error_N"] <= 3 * fault_free["force_rms_error_N"]
+
+
+@pytest.mark.xfail(strict=True, reason="a sensor stuck at the stiffness step (3 s) freezes at the "
+                   "23 N spike: the FAC backs off, contact is lost for 0.49 s and found again at "
+                   "its learning rate; no contact-loss guard yet (docs/faults.md)")
+def test_fsmc_fac_keeps_contact_with_the_sensor_stuck_at_the_stiffness_step():
+    r, m = _survives({"kind": "force_stuck", "start_s": 3.0, "end_s": 3.2})
+    assert r.status == "completed" and np.isfinite(r.log).all()
+    assert m["contact_lost_s"] == 0.0
