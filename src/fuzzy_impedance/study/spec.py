@@ -252,9 +252,9 @@ def _parse_vary(where, key, d, scale_ok=True):
         if inner.kind in ("integers",) or not all(_num(x) for x in inner.args):
             raise StudyError(f"{where}.scale: {inner.kind}; allowed: a distribution of numbers "
                              "(uniform, normal, loguniform, choice or grid of numbers)")
-        if min(inner.args) <= 0 or (inner.bounds and inner.bounds[0] <= 0):
-            raise StudyError(f"{where}.scale: factors must be > 0; allowed: {KINDS['scale']} "
-                             "with every factor > 0")
+        if min(_support(inner)) <= 0:
+            raise StudyError(f"{where}.scale: {json.dumps(a)} reaches factors <= 0; allowed: "
+                             "factors > 0 (the support's lowest value, or a bound, above 0)")
         return Vary(key, "scale", (), inner=inner)
     if kind in ("choice", "grid"):
         if isinstance(a, dict) and a:
