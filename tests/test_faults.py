@@ -1,4 +1,4 @@
-"""Sensor and actuator faults (issue 10, part 1): the ``faults`` key and the FaultSet block.
+"""Sensor and actuator faults (issue 10): the ``faults`` key and the FaultSet block.
 
 Every fault run here shares one compiled loop (FaultSet is one numba type whatever
 the faults): the short runs use ``duration_s = 1`` on the default controller, the
@@ -64,6 +64,8 @@ def test_inactive_faults_change_no_signal_bit_for_bit(clean):
     r = run({"kind": "force_noise", "std_N": 1.0, "start_s": 5.0},
             {"kind": "force_dropout", "start_s": 5.0},
             {"kind": "encoder_noise", "std_rad": 0.01, "start_s": 5.0},
+            {"kind": "velocity_from_encoders", "cutoff_hz": 0.0, "start_s": 5.0},
+            {"kind": "delay", "periods": 3, "start_s": 5.0},
             {"kind": "torque_pulse", "joint": 2, "amplitude_Nm": 5.0, "start_s": 5.0},
             {"kind": "torque_scale", "factor": 1.0})
     assert isinstance(r.system.disturbance, faults.FaultSet)
@@ -71,6 +73,7 @@ def test_inactive_faults_change_no_signal_bit_for_bit(clean):
         assert r[s.name].tobytes() == clean[s.name].tobytes(), s.name
     np.testing.assert_array_equal(r["f_meas"], _true_meas(r))
     np.testing.assert_array_equal(r["q_meas"], r["q"])
+    np.testing.assert_array_equal(r["qd_meas"], r["qd"])
     assert not r["tau_fault"].any() and (r["faults_active"] == 1.0).all()  # the scale only
 
 
@@ -207,6 +210,87 @@ def test_noise_statistics_and_spikes():
     assert (r["q_meas"] - r["q"]).std() == pytest.approx(1e-3, rel=0.1)
 
 
+def test_velocity_from_encoders_is_the_difference_of_the_measured_angles():
+    """Inside the window the controller's velocity is (q_meas[k] - q_meas[k-1]) / T of the
+    quantised angles, exactly; at the window's first instant the true velocity (no last
+    angle yet); outside it the true velocity. Without an encoder fault: the difference
+    of the true angles."""
+    res = 1e-4
+    r = run({"kind": "velocity_from_encoders", "cutoff_hz": 0.0, "start_s": 0.3, "end_s": 0.6},
+            {"kind": "encoder_quantization", "resolution_rad": res})
+    assert [s.name for s in r.system.disturbance_signals][-2:] == ["q_meas", "qd_meas"]
+    w = _window(r, 0.3, 0.6)
+    k = np.flatnonzero(w)
+    assert len(k) == 300
+    qm, qdm = r["q_meas"], r["qd_meas"]
+    np.testing.assert_array_equal(qdm[k[1:]], (qm[k[1:]] - qm[k[1:] - 1]) / T)
+    np.testing.assert_array_equal(qdm[k[0]], r["qd"][k[0]])
+    np.testing.assert_array_equal(qdm[~w], r["qd"][~w])
+    steps = np.unique(np.round(np.abs(qdm[k[1:]]) * T / res))  # whole counts per period
+    assert set(steps) <= {0.0, 1.0, 2.0} and 1.0 in steps
+    r = run({"kind": "velocity_from_encoders", "cutoff_hz": 0.0})
+    assert "q_meas" not in r and r["qd_meas"].shape == (1000, 3)
+    q = r["q"]
+    np.testing.assert_array_equal(r["qd_meas"][1:], (q[1:] - q[:-1]) / T)
+    np.testing.assert_array_equal(r["qd_meas"][0], r["qd"][0])
+
+
+def test_velocity_low_pass_is_the_force_filters_recursion():
+    fc = 40.0
+    r = run({"kind": "velocity_from_encoders", "cutoff_hz": fc},
+            {"kind": "encoder_noise", "std_rad": 1e-5})
+    a = math.exp(-2 * math.pi * fc * T)
+    x = np.empty_like(r["q_meas"])
+    x[0] = r["qd"][0]
+    x[1:] = (r["q_meas"][1:] - r["q_meas"][:-1]) / T
+    y = np.empty_like(x)
+    y[0] = x[0]
+    for k in range(1, len(x)):
+        y[k] = a * y[k - 1] + (1 - a) * x[k - 1]
+    np.testing.assert_allclose(r["qd_meas"], y, rtol=0, atol=1e-12)
+    assert np.abs(np.diff(r["qd_meas"], axis=0)).mean() < 0.2 * np.abs(np.diff(x, axis=0)).mean()
+
+
+def test_delay_delivers_the_measurement_of_periods_earlier():
+    """The controller at k T gets the (faulted) measurement of (k - periods) T: force,
+    angles and velocities, exactly; outside the window the current one."""
+    p = 3
+    r = run({"kind": "delay", "periods": p, "start_s": 0.2, "end_s": 0.5},
+            {"kind": "force_dropout", "start_s": 0.6, "end_s": 0.61})
+    w = _window(r, 0.2, 0.5)
+    k = np.flatnonzero(w)
+    assert len(k) == 300
+    np.testing.assert_array_equal(r["f_meas"][k], _true_meas(r)[k - p])
+    np.testing.assert_array_equal(r["q_meas"][k], r["q"][k - p])
+    np.testing.assert_array_equal(r["qd_meas"][k], r["qd"][k - p])
+    out = ~w & ~_window(r, 0.6, 0.61)
+    np.testing.assert_array_equal(r["f_meas"][out], _true_meas(r)[out])
+    np.testing.assert_array_equal(r["q_meas"][~w], r["q"][~w])
+    assert np.abs(r["f_meas"][k] - _true_meas(r)[k]).max() > 1e-3  # the force did move
+    # the delay acts on the faulted measurement: a dropped sample arrives periods later
+    r = run({"kind": "delay", "periods": p}, {"kind": "force_dropout", "start_s": 0.5, "end_s": 0.55})
+    np.testing.assert_array_equal(r["f_dropped"].ravel(),
+                                  _window(r, 0.5 + p * T, 0.55 + p * T).astype(float))
+    assert r.system.controller.state.sensor_faults[0] == 50.0
+
+
+def test_delay_before_enough_history_gives_the_oldest_sample_and_delays_add():
+    params, state, _ = faults.build([{"kind": "delay", "periods": 2}], 3, T, 1)
+    assert state.buf.shape == (3, 9)
+    got = [faults.measure(params, state, k * T, [k, 0, 0], [0, k, 0], [0, 0, k])
+           for k in range(6)]
+    assert [g[0][0] for g in got] == [0, 0, 0, 1, 2, 3]
+    assert [g[1][1] for g in got] == [0, 0, 0, 1, 2, 3]
+    assert [g[2][2] for g in got] == [0, 0, 0, 1, 2, 3]
+    # two delays active at once add up; the buffer is recorded outside the window too
+    params, state, _ = faults.build([{"kind": "delay", "periods": 1},
+                                     {"kind": "delay", "periods": 2, "start_s": 4 * T}], 3, T, 1)
+    assert state.buf.shape == (4, 9)
+    got = [faults.measure(params, state, k * T, [k, 0, 0], [0, 0, 0], [0, 0, 0])[0][0]
+           for k in range(8)]
+    assert got == [0, 0, 1, 2, 1, 2, 3, 4]
+
+
 def test_chain_order_the_sensor_filter_filters_its_noise():
     """Listed filter-first, applied in the chain's order: noise at the gauges, then the
     sensor's low-pass (docs/faults.md)."""
@@ -244,6 +328,15 @@ def test_seeded_faults_reproducible_byte_for_byte():
     ('[{kind="torque_pulse", joint=4, amplitude_Nm=1}]', "faults[1].joint", "4"),
     ('[{kind="torque_scale", factor=[1, 1]}]', "faults[1].factor", "[1, 1]"),
     ('[{kind="force_bias", bias_N=[0, 0]}]', "faults[1].bias_N", "[0, 0]"),
+    ('[{kind="delay", periods=0}]', "faults[1].periods", "got 0; allowed: an integer from 1 to 100"),
+    ('[{kind="delay", periods=101}]', "faults[1].periods", "101"),
+    ('[{kind="delay", periods=1.5}]', "faults[1].periods", "1.5"),
+    ('[{kind="delay", periods=true}]', "faults[1].periods", "True"),
+    ('[{kind="delay"}]', "faults[1].periods", "missing"),
+    ('[{kind="velocity_from_encoders", cutoff_hz=-1}]', "faults[1].cutoff_hz", "-1"),
+    ('[{kind="velocity_from_encoders"}]', "faults[1].cutoff_hz", "missing"),
+    ('[{kind="velocity_from_encoder", cutoff_hz=0}]', "faults[1].kind",
+     "did you mean velocity_from_encoders?"),
     ('{kind="force_stuck"}', "faults", "kind"),
     ('[3]', "faults[1]", "3"),
 ])
@@ -288,6 +381,9 @@ SURVIVE = {
     "bias 2 N": {"kind": "force_bias", "bias_N": [0.0, 0.0, -2.0]},
     "dropout 50 ms at the stiffness step": {"kind": "force_dropout", "start_s": 3.0, "end_s": 3.05},
     "stuck 0.2 s at the force step": {"kind": "force_stuck", "start_s": 5.0, "end_s": 5.2},
+    "one period of delay": {"kind": "delay", "periods": 1},
+    "velocity from 1e-4 rad encoders": [{"kind": "encoder_quantization", "resolution_rad": 1e-4},
+                                        {"kind": "velocity_from_encoders", "cutoff_hz": 0.0}],
 }
 
 
@@ -297,7 +393,7 @@ def fault_free():
 
 
 def _survives(fault):
-    r = simulate(scenario.load(None, [_faults(fault)]))
+    r = simulate(scenario.load(None, [_faults(*(fault if isinstance(fault, list) else [fault]))]))
     return r, metrics.compute(r)
 
 

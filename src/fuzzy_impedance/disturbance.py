@@ -5,7 +5,9 @@ Two hooks, dispatched on the disturbance's parameter type (see
 
 ``disturb_measurement(params, state, t, meas)``
     After the sensors sample the plant at time ``t`` (s): may change the
-    :class:`~fuzzy_impedance.sensors.Measurement` the controller gets.
+    :class:`~fuzzy_impedance.sensors.Measurement` the controller gets. Called once
+    per control period, in order, so a block may keep history (the faults'
+    derived velocity and delay do).
 ``disturb_torque(params, state, t, tau)``
     After the actuator: may change the torque (n,) N m applied to the plant.
 ``disturb_log(params, state, log, k, cols, b)``

@@ -1,4 +1,5 @@
-"""Sensor and actuator faults: the scenario's ``faults`` list as one disturbance block.
+"""Sensor, encoder, timing and actuator faults: the scenario's ``faults`` list as one
+disturbance block.
 
 A scenario's ``faults`` key is a list of tables (``[[faults]]`` in a file), each with a
 ``kind``, an optional window ``start_s`` / ``end_s`` (default: the whole run), an
@@ -10,13 +11,15 @@ optional ``seed`` and the kind's parameters (:data:`KINDS`; ``docs/faults.md``).
   parameters), whatever the combination, so every combination of faults is the
   same numba type and the loop compiles once per controller for all of them;
 * :class:`FaultState`, the state: each fault's random generator, filter and
-  stuck-value memory, and what the controller saw (logged);
+  stuck-value memory, the velocity's last angles, the delay's ring buffer (sized at
+  build time from the delays' ``periods``: no allocation in the loop), and what the
+  controller saw (logged);
 * the signals it logs (``f_meas``, ``faults_active``, and ``f_dropped``, ``q_meas``,
-  ``tau_fault`` when a fault of that family is present).
+  ``qd_meas``, ``tau_fault`` when a fault of that family is present).
 
 The block fills the disturbance slot (:mod:`fuzzy_impedance.disturbance`): its
-``disturb_measurement`` hook applies the force and encoder faults after the
-sensors, ``disturb_torque`` the torque faults after the actuator, ``disturb_log``
+``disturb_measurement`` hook applies the force, encoder, velocity and delay faults
+after the sensors, ``disturb_torque`` the torque faults after the actuator, ``disturb_log``
 writes its signals. With no faults the system keeps
 :class:`~fuzzy_impedance.disturbance.NoDisturbance` and the loop is the one without
 this module.
@@ -25,7 +28,9 @@ Faults apply in a fixed order, the order of the signal chain, whatever their ord
 in the list (:data:`ORDER`): at the strain gauges the offsets (bias, drift) and the
 noise, the range's clipping, the sensor's own low-pass (which so filters the noise),
 then on the link the spikes, the stuck value and the dropout; encoder noise before
-the quantisation; the torque scale before the pulse.
+the quantisation; the velocity from the faulted angles (finite difference, optional
+low-pass); then the delay of the whole faulted measurement (force, angles,
+velocities); the torque scale before the pulse.
 
 Random numbers come from a splitmix64 generator per fault, in the state (never
 numpy's global generator, which is per thread and not per run); Gaussian numbers
@@ -52,21 +57,27 @@ from ._jit import JIT, JIT_ALLOC
 # ---------------------------------------------------------------------------------------
 ORDER = ("force_bias", "force_drift", "force_noise", "force_saturation", "force_filter",
          "force_spikes", "force_stuck", "force_dropout", "encoder_noise",
-         "encoder_quantization", "torque_scale", "torque_pulse")
+         "encoder_quantization", "velocity_from_encoders", "delay", "torque_scale",
+         "torque_pulse")
 """Every kind, in the order of application (the signal chain); a kind's code is its index.
-The measurement kinds come first, the encoder quantisation last of them, then the torque
-kinds (the compiled hooks rely on it)."""
+The measurement kinds come first (the encoder faults, then the velocity derived from the
+faulted angles, then the delay of the whole faulted measurement), then the torque kinds
+(the compiled hooks rely on it)."""
 (FORCE_BIAS, FORCE_DRIFT, FORCE_NOISE, FORCE_SATURATION, FORCE_FILTER, FORCE_SPIKES,
- FORCE_STUCK, FORCE_DROPOUT, ENCODER_NOISE, ENCODER_QUANTIZATION, TORQUE_SCALE,
- TORQUE_PULSE) = range(len(ORDER))
-assert ENCODER_QUANTIZATION == TORQUE_SCALE - 1 and TORQUE_PULSE == len(ORDER) - 1
+ FORCE_STUCK, FORCE_DROPOUT, ENCODER_NOISE, ENCODER_QUANTIZATION, VELOCITY_FROM_ENCODERS,
+ DELAY, TORQUE_SCALE, TORQUE_PULSE) = range(len(ORDER))
+assert DELAY == TORQUE_SCALE - 1 and TORQUE_PULSE == len(ORDER) - 1
+assert ENCODER_QUANTIZATION < VELOCITY_FROM_ENCODERS < DELAY
 
 MAX_FORCE = 1e4
 MAX_TIME = 1e6
 MAX_FAULTS = 100
+MAX_DELAY = 100
+"""The largest ``periods`` of a ``delay`` (control periods: 0.1 s at 1 kHz)."""
 
 # kind -> {parameter: (check, (low, high), unit, allowed)}: check is one of "num",
-# "num>=0", "num>0", "vec3", "joint" (1 to n), "factor" (a number or n of them)
+# "num>=0", "num>0", "vec3", "joint" (1 to n), "factor" (a number or n of them),
+# "int" (an integer from low to high)
 KINDS = {
     "force_noise": {"std_N": ("num>=0", (0.0, MAX_FORCE), "N",
                               "a number from 0 to 10000 (N, standard deviation per axis)")},
@@ -85,6 +96,11 @@ KINDS = {
                                                 "a number > 0, at most 1 (rad per count)")},
     "encoder_noise": {"std_rad": ("num>=0", (0.0, 1.0), "rad",
                                   "a number from 0 to 1 (rad, standard deviation per joint)")},
+    "velocity_from_encoders": {"cutoff_hz": ("num>=0", (0.0, 1e6), "Hz",
+                                             "a number from 0 to 1e6 (Hz, the first-order "
+                                             "low-pass's cutoff; 0: no filter)")},
+    "delay": {"periods": ("int", (1, MAX_DELAY), "-",
+                          f"an integer from 1 to {MAX_DELAY} (control periods)")},
     "torque_pulse": {"joint": ("joint", None, "-", "an integer joint number from 1 to {n}"),
                      "amplitude_Nm": ("num", (-MAX_FORCE, MAX_FORCE), "N m",
                                       "a number within +-10000 (N m, added to the joint's torque)")},
@@ -98,7 +114,7 @@ COMMON = {
     "end_s": "a number > start_s, at most 1e6 (s; default: the end of the run)",
     "seed": "an integer from 0 to 2^63 - 1 (default: from plant.seed and the fault's place)",
 }
-FAMILY = {k: k.split("_")[0] for k in KINDS}  # force, encoder, torque
+FAMILY = {k: k.split("_")[0] for k in KINDS}  # force, encoder, velocity, delay, torque
 
 # ---------------------------------------------------------------------------------------
 # validation: plain Python, one-line errors like every scenario key
@@ -191,6 +207,11 @@ def _param(key, check, rng, allowed, v, n, model):
         if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= n:
             raise bad(f" ({model} has {n} joints)" if isinstance(v, int) and not isinstance(v, bool) else "")
         return v
+    if check == "int":
+        lo, hi = rng
+        if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:
+            raise bad()
+        return v
     if check == "vec3":
         if not isinstance(v, list) or len(v) != 3 or not all(_is_num(x) and in_range(x) for x in v):
             raise bad()
@@ -219,8 +240,10 @@ def signals(faults, n):
     out = [Signal("f_meas", "N", 3), Signal("faults_active", "-", 1)]
     if any(f["kind"] == "force_dropout" for f in faults):
         out.append(Signal("f_dropped", "-", 1))
-    if "encoder" in fams:
+    if {"encoder", "delay"} & fams:
         out.append(Signal("q_meas", "rad", n))
+    if {"velocity", "delay"} & fams:
+        out.append(Signal("qd_meas", "rad/s", n))
     if "torque" in fams:
         out.append(Signal("tau_fault", "N m", n))
     return tuple(out)
@@ -231,10 +254,13 @@ def signals(faults, n):
 # ---------------------------------------------------------------------------------------
 # columns of FaultSet.p (then the torque scale, one column per joint)
 ON, OFF, T0, V0, V1, V2, AMOUNT, COEF, JOINT, FACTOR = range(10)
-# columns of FaultState.mem
+# columns of FaultState.mem; a velocity_from_encoders row uses the columns from VQ on
+# instead: the last angles (n), the filter's output (n) and its last input (n)
 STARTED, HELD, PREV, SPARE, HAS_SPARE = 0, 1, 4, 7, 8
 MEM = 9
-# entries of FaultState.out (then q_meas, n entries, then tau_fault, n entries)
+VQ = 1
+COUNT, SLOT = HELD, HELD + 1  # the first delay row: samples recorded, the next row of buf
+# entries of FaultState.out (then q_meas, qd_meas, tau_fault, n entries each)
 F_MEAS, F_DROPPED, ACTIVE, Q_MEAS = 0, 3, 4, 5
 
 
@@ -247,10 +273,14 @@ class FaultSet(NamedTuple):
     and after the last instant of ``[start_s, end_s)``, so the window is whole
     samples; ``T0`` s its ``start_s``; ``V0..V2`` ``bias_N`` or ``rate_N_per_s``;
     ``AMOUNT`` its scalar parameter (``std_N``, ``amplitude_N``, ``range_N``,
-    ``resolution_rad``, ``std_rad``, ``amplitude_Nm``); ``COEF`` the filter's pole
-    ``exp(-2 pi cutoff T)`` or the spikes' probability per period ``1 - exp(-rate T)``;
-    ``JOINT`` the pulse's joint (0-based); ``FACTOR + i`` the torque scale of joint i.
-    ``log_dropped``, ``log_q``, ``log_tau``: which optional signals are logged.
+    ``resolution_rad``, ``std_rad``, ``amplitude_Nm``, a velocity's ``cutoff_hz``, a
+    delay's ``periods``); ``COEF`` the filter's pole ``exp(-2 pi cutoff T)`` (force or
+    velocity) or the spikes' probability per period ``1 - exp(-rate T)``; for a
+    velocity ``V0`` the control period T s; ``JOINT`` the pulse's joint (0-based);
+    ``FACTOR + i`` the torque scale of joint i.
+    ``log_dropped``, ``log_q``, ``log_qd``, ``log_tau``: which optional signals are
+    logged. ``delay_row``: the first ``delay`` row, or -1 without one (its state
+    holds the ring buffer's count).
 
     Two arrays rather than one per parameter: each is passed to the compiled hooks
     as some seven machine words, and at 1 kHz per-array argument passing was most
@@ -261,28 +291,43 @@ class FaultSet(NamedTuple):
     p: np.ndarray
     log_dropped: bool
     log_q: bool
+    log_qd: bool
     log_tau: bool
+    delay_row: int
 
     @property
     def n_signals(self):
         """How many signals the block writes (the system's ``disturbance_signals``)."""
-        return 2 + int(self.log_dropped) + int(self.log_q) + int(self.log_tau)
+        return (2 + int(self.log_dropped) + int(self.log_q) + int(self.log_qd)
+                + int(self.log_tau))
 
 
 class FaultState(NamedTuple):
     """State of the faults. ``rng`` (F,) uint64: each fault's splitmix64 state.
-    ``mem`` (F, 9), by column: ``STARTED`` 1 once the window is entered, ``HELD..+2``
-    the filter's output or the stuck value, ``PREV..+2`` the filter's last input,
-    ``SPARE`` / ``HAS_SPARE`` the second normal number of the last pair. ``out``
-    (5 + 2 n,): what the controller saw, logged -- ``F_MEAS..+2`` the force, N (a
-    dropped sample: the last finite one), ``F_DROPPED`` 1 if this period's sample
-    was dropped, ``ACTIVE`` the faults active, then ``q_meas`` (n,) rad and
-    ``tau_fault`` (n,) N m (the torque the faults added to the actuator's); also as
-    the properties ``f_meas``, ``q_meas``, ``tau_fault``."""
+    ``mem`` (F, max(9, 1 + 3 n)), by column: ``STARTED`` 1 once the window is entered,
+    ``HELD..+2`` the filter's output or the stuck value, ``PREV..+2`` the filter's
+    last input, ``SPARE`` / ``HAS_SPARE`` the second normal number of the last pair;
+    a ``velocity_from_encoders`` row: from ``VQ`` on the last angles it was given
+    (n), its filter's output (n) and last input (n); the first ``delay`` row:
+    ``COUNT`` the samples recorded in ``buf``, ``SLOT`` the row of ``buf`` the next
+    one goes to. ``out`` (5 + 3 n,): what the
+    controller saw, logged -- ``F_MEAS..+2`` the force, N (a dropped sample: the
+    last finite one), ``F_DROPPED`` 1 if this period's sample was dropped,
+    ``ACTIVE`` the faults active, then ``q_meas`` (n,) rad, ``qd_meas`` (n,) rad/s
+    and ``tau_fault`` (n,) N m (the torque the faults added to the actuator's); also
+    as the properties ``f_meas``, ``q_meas``, ``qd_meas``, ``tau_fault``. ``buf``
+    (D, 3 + 2 n): the delay's ring buffer of the measurements (f, q, qd) after the
+    other faults, row ``k % D`` the one of period k; D is 1 + the sum of the delays'
+    ``periods`` (1 without a delay), sized at build time."""
 
     rng: np.ndarray
     mem: np.ndarray
     out: np.ndarray
+    buf: np.ndarray
+
+    @property
+    def n(self):
+        return (self.out.shape[0] - Q_MEAS) // 3
 
     @property
     def f_meas(self):
@@ -290,13 +335,15 @@ class FaultState(NamedTuple):
 
     @property
     def q_meas(self):
-        n = (self.out.shape[0] - Q_MEAS) // 2
-        return self.out[Q_MEAS:Q_MEAS + n]
+        return self.out[Q_MEAS:Q_MEAS + self.n]
+
+    @property
+    def qd_meas(self):
+        return self.out[Q_MEAS + self.n:Q_MEAS + 2 * self.n]
 
     @property
     def tau_fault(self):
-        n = (self.out.shape[0] - Q_MEAS) // 2
-        return self.out[Q_MEAS + n:]
+        return self.out[Q_MEAS + 2 * self.n:]
 
 
 _MASK = (1 << 64) - 1
@@ -357,6 +404,12 @@ def build(faults, n, T, plant_seed):
             p[r, AMOUNT] = f["resolution_rad"]
         elif k == "encoder_noise":
             p[r, AMOUNT] = f["std_rad"]
+        elif k == "velocity_from_encoders":
+            p[r, V0] = T
+            p[r, AMOUNT] = f["cutoff_hz"]
+            p[r, COEF] = math.exp(-2.0 * math.pi * f["cutoff_hz"] * T)
+        elif k == "delay":
+            p[r, AMOUNT] = f["periods"]
         elif k == "torque_pulse":
             p[r, JOINT] = f["joint"] - 1
             p[r, AMOUNT] = f["amplitude_Nm"]
@@ -365,8 +418,12 @@ def build(faults, n, T, plant_seed):
         rng[r] = np.uint64(seed_of(f, i, plant_seed))
     sigs = signals(faults, n)
     names = {s.name for s in sigs}
-    params = FaultSet(kind, p, "f_dropped" in names, "q_meas" in names, "tau_fault" in names)
-    state = FaultState(rng, np.zeros((F, MEM)), np.zeros(Q_MEAS + 2 * n))
+    delays = [r for r in range(F) if kind[r] == DELAY]
+    params = FaultSet(kind, p, "f_dropped" in names, "q_meas" in names, "qd_meas" in names,
+                      "tau_fault" in names, delays[0] if delays else -1)
+    depth = 1 + sum(int(p[r, AMOUNT]) for r in delays)  # two delays active at once add up
+    state = FaultState(rng, np.zeros((F, max(MEM, VQ + 3 * n))), np.zeros(Q_MEAS + 3 * n),
+                       np.zeros((depth, 3 + 2 * n)))
     return params, state, sigs
 
 
@@ -418,12 +475,14 @@ def _normal(rng, mem, j):
 def _measure(params, state, t, meas):
     f = meas.f
     q = meas.q
+    qd = meas.qd
     n = q.shape[0]
     P = params.p
     mem = state.mem
     rng = state.rng
     out = state.out
     active = 0.0
+    lag = 0
     for j in range(params.kind.shape[0]):
         kd = params.kind[j]
         if (t < P[j, ON]) | (t >= P[j, OFF]):
@@ -481,10 +540,51 @@ def _measure(params, state, t, meas):
             sd = P[j, AMOUNT]
             for i in range(n):
                 q[i] += sd * _normal(rng, mem, j)
-        else:  # ENCODER_QUANTIZATION: the nearest count
+        elif kd == ENCODER_QUANTIZATION:  # the nearest count
             res = P[j, AMOUNT]
             for i in range(n):
                 q[i] = res * np.floor(q[i] / res + 0.5)
+        elif kd == VELOCITY_FROM_ENCODERS:
+            Tc = P[j, V0]
+            a = P[j, COEF]
+            filt = P[j, AMOUNT] > 0.0
+            for i in range(n):
+                if first:  # no last angle yet: the true velocity (bumpless)
+                    x = qd[i]
+                    mem[j, VQ + n + i] = x
+                else:
+                    x = (q[i] - mem[j, VQ + i]) / Tc
+                    if filt:  # the force filter's recursion
+                        mem[j, VQ + n + i] = (a * mem[j, VQ + n + i]
+                                              + (1.0 - a) * mem[j, VQ + 2 * n + i])
+                mem[j, VQ + i] = q[i]
+                mem[j, VQ + 2 * n + i] = x
+                qd[i] = mem[j, VQ + n + i] if filt else x
+        else:  # DELAY: applied below, from the ring buffer
+            lag += int(P[j, AMOUNT])
+    if params.delay_row >= 0:  # record every period, in the window or not
+        buf = state.buf
+        dr = params.delay_row
+        kc = mem[dr, COUNT]  # periods recorded before this one
+        w = int(mem[dr, SLOT])  # kc % D, kept rather than computed (no division)
+        mem[dr, COUNT] = kc + 1.0
+        mem[dr, SLOT] = w + 1.0 if w + 1 < buf.shape[0] else 0.0
+        for i in range(3):
+            buf[w, i] = f[i]
+        for i in range(n):
+            buf[w, 3 + i] = q[i]
+            buf[w, 3 + n + i] = qd[i]
+        if lag > 0:  # the sample of lag periods ago, or the oldest one (period 0, row 0)
+            r = 0
+            if kc >= lag:
+                r = w - lag
+                if r < 0:
+                    r += buf.shape[0]
+            for i in range(3):
+                f[i] = buf[r, i]
+            for i in range(n):
+                q[i] = buf[r, 3 + i]
+                qd[i] = buf[r, 3 + n + i]
     out[ACTIVE] = active
     if np.isfinite(f[0]) & np.isfinite(f[1]) & np.isfinite(f[2]):
         for i in range(3):
@@ -495,6 +595,9 @@ def _measure(params, state, t, meas):
     if params.log_q:
         for i in range(n):
             out[Q_MEAS + i] = q[i]
+    if params.log_qd:
+        for i in range(n):
+            out[Q_MEAS + n + i] = qd[i]
 
 
 @nb.njit(inline="always", **JIT)
@@ -504,7 +607,7 @@ def _torque(params, state, t, tau):
     n = tau.shape[0]
     P = params.p
     out = state.out
-    c = Q_MEAS + n
+    c = Q_MEAS + 2 * n
     for i in range(n):
         out[c + i] = tau[i]
     for j in range(params.kind.shape[0]):
@@ -533,16 +636,21 @@ def _log(params, state, log, k, cols, b):
     if params.log_dropped:
         log[k, cols[s]] = out[F_DROPPED]
         s += 1
-    n = (out.shape[0] - Q_MEAS) // 2
+    n = (out.shape[0] - Q_MEAS) // 3
     if params.log_q:
         c = cols[s]
         for i in range(n):
             log[k, c + i] = out[Q_MEAS + i]
         s += 1
-    if params.log_tau:
+    if params.log_qd:
         c = cols[s]
         for i in range(n):
             log[k, c + i] = out[Q_MEAS + n + i]
+        s += 1
+    if params.log_tau:
+        c = cols[s]
+        for i in range(n):
+            log[k, c + i] = out[Q_MEAS + 2 * n + i]
 
 
 disturbance.DISTURB_MEASUREMENT.register(FaultSet)(_measure)
@@ -565,10 +673,12 @@ def _torque_py(params, state, t, tau):
 
 def measure(params, state, t, q, qd, f):
     """Apply the measurement faults at time ``t`` (s) to copies of ``q``, ``qd`` (n,) and
-    ``f`` (3,); return the three arrays the controller would get. Advances ``state``."""
+    ``f`` (3,); return the three arrays the controller would get. Advances ``state``:
+    call it once per control period, in order (``velocity_from_encoders`` and ``delay``
+    keep the last periods' angles and measurements)."""
     from .sensors import Measurement
 
-    n = (state.out.shape[0] - Q_MEAS) // 2
+    n = state.n
     if np.shape(q) != (n,) or np.shape(qd) != (n,) or np.shape(f) != (3,):
         raise ValueError(f"q and qd must have {n} entries, f 3")
     meas = Measurement(np.array(q, float), np.array(qd, float), np.array(f, float))
@@ -578,7 +688,7 @@ def measure(params, state, t, q, qd, f):
 
 def torque(params, state, t, tau):
     """Apply the torque faults at time ``t`` (s) to a copy of ``tau`` (n,) N m; return it."""
-    n = (state.out.shape[0] - Q_MEAS) // 2
+    n = state.n
     out = np.array(tau, float)
     if out.shape != (n,):
         raise ValueError(f"tau must have {n} entries")

@@ -5,8 +5,8 @@ the wrist force sensor the force the tip exerts on the surface (the opposite of
 the contact force on the tip), base frame. Faults are disturbance blocks
 (:mod:`fuzzy_impedance.disturbance`) acting on the :class:`Measurement`: the
 scenario's ``faults`` (noise, bias, drift, stuck, dropout, spikes, saturation and
-low-pass of the force sensor, encoder quantisation and noise) are
-:mod:`fuzzy_impedance.faults`.
+low-pass of the force sensor, encoder quantisation and noise, velocities from the
+encoders, a measurement delay) are :mod:`fuzzy_impedance.faults`.
 
 Contract: ``sense(params, plant_state, plant_out, meas)`` fills ``meas``.
 """
