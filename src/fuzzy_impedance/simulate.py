@@ -47,9 +47,9 @@ from ._jit import JIT
 
 TIME_SIGNALS = (Signal("t", "s", 1),)
 
-LOG_ORDER = ("t", "q", "q_meas", "qd", "qd_meas", "tau", "tau_fault", "p", "p_d", "f_contact", "f_meas",
-             "f_dropped", "f_n", "f_d", "s", "K_fz", "u_fac", "p_learn", "e_task", "normal",
-             "saturated", "centres", "faults_active")
+LOG_ORDER = ("t", "q", "q_meas", "qd", "qd_meas", "tau", "tau_fault", "p", "p_d", "f_contact",
+             "f_meas", "f_dropped", "f_n", "f_d", "s", "K_fz", "u_fac", "p_learn", "e_task",
+             "normal", "saturated", "centres", "faults_active")
 """Column order of the log; signals of blocks not listed here follow, in block order."""
 
 class Watch(NamedTuple):

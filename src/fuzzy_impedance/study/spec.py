@@ -220,10 +220,6 @@ def _draw(v, seed, key, n):
 # ---------------------------------------------------------------------------------------
 # reading a study file
 # ---------------------------------------------------------------------------------------
-def _num(x):
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
 def _parse_vary(where, key, d, scale_ok=True):
     """One ``[study.vary]`` entry -> :class:`Vary` (``where``: the name used in errors)."""
     shown = scn._fmt(d) if not isinstance(d, dict) else json.dumps(d)
@@ -249,7 +245,7 @@ def _parse_vary(where, key, d, scale_ok=True):
             raise StudyError(f"{where}: scale; allowed: scale on a schedule key "
                              f"({', '.join(_SCHEDULES)})")
         inner = _parse_vary(f"{where}.scale", key, a, scale_ok=False)
-        if inner.kind in ("integers",) or not all(_num(x) for x in inner.args):
+        if inner.kind in ("integers",) or not all(scn._is_num(x) for x in inner.args):
             raise StudyError(f"{where}.scale: {inner.kind}; allowed: a distribution of numbers "
                              "(uniform, normal, loguniform, choice or grid of numbers)")
         if min(_support(inner)) <= 0:
@@ -262,7 +258,7 @@ def _parse_vary(where, key, d, scale_ok=True):
         if not isinstance(a, list) or not a:
             raise bad()
         return Vary(key, kind, tuple(a))
-    if not isinstance(a, list) or len(a) != 2 or not all(_num(x) for x in a):
+    if not isinstance(a, list) or len(a) != 2 or not all(scn._is_num(x) for x in a):
         raise bad()
     lo, hi = a
     if kind == "integers":
@@ -273,7 +269,8 @@ def _parse_vary(where, key, d, scale_ok=True):
         b = d.get("bounds")
         if a[1] <= 0:
             raise bad()
-        if not (isinstance(b, list) and len(b) == 2 and all(_num(x) for x in b) and b[0] < b[1]):
+        if not (isinstance(b, list) and len(b) == 2 and all(scn._is_num(x) for x in b)
+                and b[0] < b[1]):
             raise StudyError(f"{where}: bounds = {scn._fmt(b) if b is not None else '(missing)'}; "
                              "allowed: normal needs bounds = [low, high], low < high")
         # the mass inside the bounds must not be negligible (redrawing must end)
