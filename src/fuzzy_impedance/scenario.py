@@ -412,7 +412,7 @@ def log_bytes(scenario):
     """Estimated size of the in-memory log of a scenario (or its dict), bytes."""
     d = scenario.data if isinstance(scenario, Scenario) else scenario
     steps = round(d["duration_s"] * d["control_rate_hz"])
-    return log_rows(steps, d["output"]["log_every"]) * (log_columns(fuzzy_systems(d))
+    return log_rows(steps, d["output"]["log_every"]) * (log_columns(shared_fuzzy_systems(d))
                                                         + _fault_columns(d)) * 8
 
 
