@@ -1,4 +1,4 @@
-"""Command-line interface: ``fuzzy-impedance run | scenario | reproduce | study | robustness | compare | animate | robots | bench``.
+"""Command-line interface: ``fuzzy-impedance run | scenario | reproduce | study | robustness | faults | compare | animate | robots | bench``.
 
 ``main()`` only parses, loads the scenario, calls the library, writes files.
 
@@ -227,6 +227,20 @@ def _parser():
                          "registered one)")
     parallel_args(rb)
     out_args(rb, "robustness")
+
+    fa = add("faults", help="a fault campaign: every fault kind at two severities x every controller",
+             description="Run every fault kind of docs/faults.md at two severities (and the "
+                         "fault-free run) against every controller, on all cores or a Dask "
+                         "cluster; write faults.md, faults.csv, faults.json (each metric "
+                         "relative to the fault-free run, a status per cell with its rule), a "
+                         "figure per fault family and the study's outputs.")
+    scenario_args(fa)
+    fa.add_argument("--controllers", default=None, metavar="A,B,...",
+                    help="controllers (comma list; default: every registered one)")
+    fa.add_argument("--kinds", default=None, metavar="K1,K2,...",
+                    help="fault kinds (comma list; default: every kind of the campaign)")
+    parallel_args(fa)
+    out_args(fa, "faults")
 
     cp = add("compare", help="overlay several runs' figures; a table of every metric against the first",
              description="Read each run folder (metrics.json, timeseries.csv, as written by run); "
@@ -664,6 +678,60 @@ def cmd_study(args):
     return EXIT_OK
 
 
+def _names(text, option, allowed):
+    """A comma list of names from ``allowed`` (one-line error naming the option)."""
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    bad = [x for x in items if x not in allowed]
+    if bad or not items:
+        raise UsageError(f"--{option} {text!r}: {repr(bad[0]) + ' is unknown' if bad else 'empty'}; "
+                         f"allowed: a comma list of {', '.join(allowed)}")
+    return items
+
+
+def cmd_faults(args):
+    import csv
+    import io
+
+    from . import campaign, outputs, study
+    from .controllers import registry
+    from .scenario import ScenarioError
+
+    controllers = (_names(args.controllers, "controllers", registry.names())
+                   if args.controllers is not None else registry.names())
+    kinds = _names(args.kinds, "kinds", list(campaign.FAULTS)) if args.kinds is not None else None
+    sc = _load(args.scenario, args.overrides)
+    spec = campaign.spec(sc, controllers, kinds)
+    scheduler = _scheduler(args.scheduler)
+    folder = outputs.RunFolder(args.out, "faults", args.overwrite, command="faults")
+    check_machine(sc, args.out or "runs")
+    with folder:
+        try:
+            from .simulate import build
+            build(sc)
+        except ScenarioError as exc:
+            raise _reworded(exc, sc) from None
+        compile_notice()
+        runs = study.run(spec, executor=scheduler, workers=args.workers, out=folder.path)
+        rows = campaign.table(spec, runs)
+        md = campaign.markdown(rows, controllers)
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+        with folder.errors():
+            outputs.write_atomic(folder.path / "faults.md", md)
+            outputs.write_atomic(folder.path / "faults.csv", buf.getvalue())
+            write_json(folder.path / "faults.json", {"rows": rows, "rules": campaign.RULES,
+                                                     "scenario": sc.to_dict()})
+            figs = campaign.figures(rows, controllers, folder.path)
+            folder.write_marker("completed")
+        final = folder.commit()
+    sys.stdout.write(md)
+    print(f"wrote {final}/faults.md, faults.csv, faults.json, {', '.join(figs)} and the study's "
+          "outputs (runs.parquet, summary.md, figures)")
+    return EXIT_OK
+
+
 def cmd_robustness(args):
     import csv
     import io
@@ -803,7 +871,7 @@ def cmd_bench(args):
 
 
 COMMANDS = {"run": cmd_run, "scenario": cmd_scenario, "reproduce": cmd_reproduce,
-            "study": cmd_study, "robustness": cmd_robustness, "robots": cmd_robots, "bench": cmd_bench,
+            "study": cmd_study, "robustness": cmd_robustness, "faults": cmd_faults, "robots": cmd_robots, "bench": cmd_bench,
             "compare": cmd_compare, "animate": cmd_animate}
 
 

@@ -48,7 +48,7 @@ PATH_MAX = 4096
 
 _OWN_FILES = re.compile(r"^(metrics\.json|timeseries\.csv|results\.(json|md)|robustness\.(md|csv|json)"
                         r"|compare\.(md|json)|report\.html|animation\.(gif|mp4)"
-                        r"|runs\.(parquet|csv|jsonl|partial\.jsonl)|summary\.(md|json)|study\.json"
+                        r"|runs\.(parquet|csv|jsonl|partial\.jsonl)|summary\.(md|json)|study\.json|faults\.(md|csv|json)"
                         r"|[A-Za-z0-9_+-]+\.(png|svg))$")
 """Names of the files this tool writes (a folder of only these may be overwritten)."""
 

@@ -119,13 +119,25 @@ def batches(tasks, workers):
     return collections.deque(tasks[i:i + size] for i in range(0, len(tasks), size))
 
 
-def warm_up(base, controllers):
-    """Compile (or load from numba's cache) every controller's loop in this process, by a
-    run of one control period each: forked workers inherit the compiled code instead of
-    each compiling or loading it again."""
+def representatives(base, tasks):
+    """One task per kind of compiled loop the tasks need: per controller, arm and whether
+    faults are present (what selects the loop's block types; the values do not)."""
+    seen = {}
+    for tid, over, ctrl in tasks:
+        o = dict(over)
+        model = o.get("plant.model", base["plant"]["model"])
+        faults = bool(o.get("faults", base.get("faults")))
+        seen.setdefault((ctrl, model, faults), (over, ctrl))
+    return list(seen.values())
+
+
+def warm_up(base, reps):
+    """Compile (or load from numba's cache) every loop the study needs, in this process, by
+    a run of one control period of each representative ``(overrides, controller)``: forked
+    workers inherit the compiled code instead of each compiling or loading it again."""
     T = 1.0 / base["control_rate_hz"]
-    for c in controllers:
-        run_one(base, [("duration_s", T)], c)
+    for over, ctrl in reps:
+        run_one(base, [*over, ("duration_s", T)], ctrl)
 
 
 def _context():
@@ -148,7 +160,7 @@ class LocalPool:
 
     def run(self, base, tasks):
         tasks = list(tasks)
-        warm_up(base, dict.fromkeys(t[2] for t in tasks))
+        warm_up(base, representatives(base, tasks))
         todo = batches(tasks, self.workers)
         suspects = collections.deque()  # in flight when a worker died: re-run one at a time
         while todo or suspects:
@@ -236,7 +248,7 @@ class Dask:
 
         tasks = list(tasks)
         # every worker compiles or loads the loops now, all at once, not inside its first batch
-        self.client.run(warm_up, base, list(dict.fromkeys(t[2] for t in tasks)))
+        self.client.run(warm_up, base, representatives(base, tasks))
         todo = batches(tasks, self.workers)
         base_f = self.client.scatter([base], broadcast=True, hash=False)[0]  # not its items
         window = as_completed(with_results=True, raise_errors=False)

@@ -1,0 +1,210 @@
+"""``fuzzy-impedance faults``: every fault kind at two severities against every controller.
+
+A campaign is a :mod:`~fuzzy_impedance.study` preset: one ``grid`` over named fault
+lists (the fault-free ``none`` first) on the scenario, every controller on each, run by
+the study's executors (all cores, or Dask). Each run is compared with the same
+controller's fault-free run and given a status by these rules, in order:
+
+* ``diverged``: the simulation stopped at a non-finite value or a runaway
+  (``status`` "diverged" in the runs table);
+* ``contact lost``: out of contact for more than :data:`CONTACT_LOST_S` in total;
+* ``degraded``: out of contact at all, or the force RMS error above
+  :data:`DEGRADED_RATIO` times the fault-free run's, or a torque saturated longer than
+  the fault-free run;
+* ``survived``: otherwise.
+
+(``not run``: the study could not run it; its reason is in ``runs.csv``.)
+
+The severities (:data:`FAULTS`) are data: one table per kind, two named fault lists each.
+"""
+
+from __future__ import annotations
+
+import math
+
+CONTACT_LOST_S = 0.5
+"""Total time out of contact beyond which a run is ``contact lost`` (s)."""
+DEGRADED_RATIO = 3.0
+"""Force RMS error above this multiple of the fault-free run's: ``degraded``."""
+STATUSES = ("survived", "degraded", "contact lost", "diverged", "not run")
+
+_WIN = {"start_s": 5.0, "end_s": 5.2}  # windows inside the constant 20 N stretch of the task
+
+FAULTS = {
+    "force_noise": {"0.5 N": [{"kind": "force_noise", "std_N": 0.5}],
+                    "2 N": [{"kind": "force_noise", "std_N": 2.0}]},
+    "force_bias": {"-2 N": [{"kind": "force_bias", "bias_N": [0.0, 0.0, -2.0]}],
+                   "+5 N": [{"kind": "force_bias", "bias_N": [0.0, 0.0, 5.0]}]},
+    "force_drift": {"0.2 N/s": [{"kind": "force_drift", "rate_N_per_s": [0.0, 0.0, 0.2]}],
+                    "1 N/s": [{"kind": "force_drift", "rate_N_per_s": [0.0, 0.0, 1.0]}]},
+    "force_stuck": {"0.2 s": [{"kind": "force_stuck", **_WIN}],
+                    "0.5 s": [{"kind": "force_stuck", "start_s": 5.0, "end_s": 5.5}]},
+    "force_dropout": {"50 ms": [{"kind": "force_dropout", "start_s": 5.0, "end_s": 5.05}],
+                      "200 ms": [{"kind": "force_dropout", **_WIN}]},
+    "force_spikes": {"5 Hz x 20 N": [{"kind": "force_spikes", "rate_hz": 5.0, "amplitude_N": 20.0}],
+                     "20 Hz x 50 N": [{"kind": "force_spikes", "rate_hz": 20.0,
+                                       "amplitude_N": 50.0}]},
+    "force_saturation": {"25 N": [{"kind": "force_saturation", "range_N": 25.0}],
+                         "15 N": [{"kind": "force_saturation", "range_N": 15.0}]},
+    "force_filter": {"100 Hz": [{"kind": "force_filter", "cutoff_hz": 100.0}],
+                     "30 Hz": [{"kind": "force_filter", "cutoff_hz": 30.0}]},
+    "encoder_quantization": {"1e-4 rad": [{"kind": "encoder_quantization", "resolution_rad": 1e-4}],
+                             "1e-3 rad": [{"kind": "encoder_quantization",
+                                           "resolution_rad": 1e-3}]},
+    "encoder_noise": {"1e-4 rad": [{"kind": "encoder_noise", "std_rad": 1e-4}],
+                      "1e-3 rad": [{"kind": "encoder_noise", "std_rad": 1e-3}]},
+    "velocity_from_encoders": {
+        "1e-4 rad counts": [{"kind": "encoder_quantization", "resolution_rad": 1e-4},
+                            {"kind": "velocity_from_encoders", "cutoff_hz": 0.0}],
+        "1e-4 rad, 50 Hz": [{"kind": "encoder_quantization", "resolution_rad": 1e-4},
+                            {"kind": "velocity_from_encoders", "cutoff_hz": 50.0}]},
+    "delay": {"1 period": [{"kind": "delay", "periods": 1}],
+              "5 periods": [{"kind": "delay", "periods": 5}]},
+    "torque_pulse": {"20 N m, 0.2 s": [{"kind": "torque_pulse", "joint": 2, "amplitude_Nm": 20.0,
+                                       **_WIN}],
+                     "60 N m, 0.2 s": [{"kind": "torque_pulse", "joint": 2, "amplitude_Nm": 60.0,
+                                       **_WIN}]},
+    "torque_scale": {"0.9": [{"kind": "torque_scale", "factor": 0.9}],
+                     "0.7": [{"kind": "torque_scale", "factor": 0.7}]},
+}
+"""Fault kind -> {severity label: the scenario's ``faults`` list}."""
+
+
+def family(kind):
+    """The figure a kind belongs to: ``force``, ``encoder`` or ``torque`` (delays and
+    derived velocities go with the encoders: they are the measurement's timing)."""
+    return {"force": "force", "torque": "torque"}.get(kind.split("_")[0], "encoder")
+
+
+def cases(kinds=None):
+    """Named fault lists of the campaign, ``none`` (fault-free) first: ``{"kind: label": faults}``."""
+    out = {"none": []}
+    for kind, sev in FAULTS.items():
+        if kinds is None or kind in kinds:
+            for label, faults in sev.items():
+                out[f"{kind}: {label}"] = faults
+    return out
+
+
+def spec(base, controllers=None, kinds=None):
+    """The campaign's :class:`~fuzzy_impedance.study.Spec` on scenario ``base``."""
+    from . import study
+    from .controllers import registry
+
+    return study.parse({"study": {
+        "controllers": list(controllers or registry.names()), "samples": 1, "seed": 0,
+        "reference": (list(controllers or registry.names()))[0],
+        "vary": {"faults": {"grid": cases(kinds)}}}}, "faults", base=base)
+
+
+def status(row, clean):
+    """The campaign status of one run (a runs-table row) against its fault-free run."""
+    if row["status"] == "diverged":
+        return "diverged"
+    if row["status"] != "completed":  # invalid, error, failed: see the runs table's reason
+        return "not run"
+    if row["contact_lost_s"] > CONTACT_LOST_S:
+        return "contact lost"
+    ratio = row["force_rms_error_N"] / clean["force_rms_error_N"]
+    if (row["contact_lost_s"] > 0 or not ratio <= DEGRADED_RATIO
+            or row["torque_saturated_s"] > clean["torque_saturated_s"]):
+        return "degraded"
+    return "survived"
+
+
+def table(sp, runs):
+    """One row per (fault case, controller): the metrics relative to the fault-free run
+    and the status; a list of dicts in case order."""
+    rows = []
+    clean = {r["controller"]: r for _, r in runs[runs["faults"] == "none"].iterrows()}
+    for _, r in runs.iterrows():
+        if r["faults"] == "none":
+            continue
+        c = clean[r["controller"]]
+        kind, _, label = r["faults"].partition(": ")
+
+        def rel(key):
+            v, ref = r.get(key, math.nan), c.get(key, math.nan)
+            return float(v / ref) if ref and math.isfinite(ref) else math.nan
+
+        rows.append({"fault": kind, "severity": label, "family": family(kind),
+                     "controller": r["controller"], "status": status(r, c),
+                     "force_rms_N": float(r["force_rms_error_N"]),
+                     "force_rms_ratio": rel("force_rms_error_N"),
+                     "path_rms_ratio": rel("position_rms_error_mm"),
+                     "chattering_ratio": rel("chattering_Nm_per_step"),
+                     "contact_lost_s": float(r["contact_lost_s"]),
+                     "torque_saturated_s": float(r["torque_saturated_s"]),
+                     "max_abs_torque_Nm": float(r["max_abs_torque_Nm"])})
+    return rows
+
+
+def markdown(rows, controllers):
+    """The campaign as Markdown: one line per fault case, one cell per controller
+    (status and force RMS relative to the fault-free run), then the rules."""
+    short = {"survived": "ok", "degraded": "degraded", "contact lost": "CONTACT LOST",
+             "diverged": "DIVERGED", "not run": "not run"}
+    cells = {}
+    for r in rows:
+        cells[(r["fault"], r["severity"], r["controller"])] = (
+            f"{short[r['status']]} {r['force_rms_ratio']:.2f}x")
+    cases_ = list(dict.fromkeys((r["fault"], r["severity"]) for r in rows))
+    out = ["| fault | severity | " + " | ".join(f"`{c}`" for c in controllers) + " |",
+           "|---|---|" + "---|" * len(controllers)]
+    for kind, label in cases_:
+        out.append(f"| `{kind}` | {label} | "
+                   + " | ".join(cells.get((kind, label, c), "-") for c in controllers) + " |")
+    counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+    out += ["", "Each cell: the status and the force RMS error relative to the same controller's "
+            "fault-free run. " + ", ".join(f"{v} {k}" for k, v in counts.items()) + ".",
+            "", RULES]
+    return "\n".join(out) + "\n"
+
+
+RULES = (f"Status rules, in order: **diverged** (the simulation stopped: non-finite or runaway); "
+         f"**contact lost** (out of contact more than {CONTACT_LOST_S:g} s in total); "
+         f"**degraded** (out of contact at all, or force RMS above {DEGRADED_RATIO:g}x the "
+         "fault-free run's, or saturated longer than it); **survived** otherwise.")
+
+
+def figures(rows, controllers, folder):
+    """One figure per fault family: force RMS relative to fault-free, per case and controller."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from .outputs import write_atomic
+
+    written = []
+    for fam in ("force", "encoder", "torque"):
+        sel = [r for r in rows if r["family"] == fam]
+        if not sel:
+            continue
+        cases_ = list(dict.fromkeys((r["fault"], r["severity"]) for r in sel))
+        fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(cases_) + 2), 4.0))
+        width = 0.8 / len(controllers)
+        for j, c in enumerate(controllers):
+            v = [next((r["force_rms_ratio"] for r in sel if (r["fault"], r["severity"]) == k
+                       and r["controller"] == c), np.nan) for k in cases_]
+            ax.bar(np.arange(len(cases_)) + (j - (len(controllers) - 1) / 2) * width, v, width,
+                   label=c)
+        ax.axhline(DEGRADED_RATIO, color="k", ls="--", lw=0.8, label=f"{DEGRADED_RATIO:g}x: degraded")
+        ax.set_yscale("log")
+        ax.set_xticks(range(len(cases_)), [f"{k}\n{lab}" for k, lab in cases_], fontsize=7,
+                      rotation=30, ha="right")
+        ax.set_ylabel("force RMS / fault-free")
+        ax.set_title(f"{fam} faults", fontsize=10)
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=7, ncol=3)
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        plt.close(fig)
+        name = f"faults_{fam}.png"
+        write_atomic(folder / name, buf.getvalue())
+        written.append(name)
+    return written
