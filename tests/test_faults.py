@@ -12,6 +12,7 @@ import pytest
 
 from fuzzy_impedance import cli, faults, metrics, scenario
 from fuzzy_impedance.disturbance import NoDisturbance
+from fuzzy_impedance.environment import Contact, FaultyContact
 from fuzzy_impedance.scenario import ScenarioError
 from fuzzy_impedance.simulate import simulate
 from fuzzy_impedance.system import build
@@ -339,6 +340,18 @@ def test_seeded_faults_reproducible_byte_for_byte():
      "did you mean velocity_from_encoders?"),
     ('{kind="force_stuck"}', "faults", "kind"),
     ('[3]', "faults[1]", "3"),
+    ('[{kind="surface_step", depth_m=0.1}]', "faults[1].depth_m", "0.1"),
+    ('[{kind="surface_step"}]', "faults[1].depth_m", "missing"),
+    ('[{kind="surface_step", depth=0.005}]', "faults[1].depth", "depth_m"),
+    ('[{kind="surface_hole", depth_m=0.005}]', "faults[1].depth_m", "unknown parameter"),
+    ('[{kind="stiffness_jump", factor=0}]', "faults[1].factor", "got 0; allowed: a number > 0"),
+    ('[{kind="stiffness_jump", factor=[1, 2, 3]}]', "faults[1].factor", "[1, 2, 3]"),
+    ('[{kind="surface_wave", amplitude_m=0.001, wavelength_m=0}]', "faults[1].wavelength_m", "0"),
+    ('[{kind="surface_wave", amplitude_m=-0.001, wavelength_m=0.02}]', "faults[1].amplitude_m",
+     "-0.001"),
+    ('[{kind="surface_wave", amplitude_m=0.001}]', "faults[1].wavelength_m", "missing"),
+    ('[{kind="surface_wav", amplitude_m=0.001, wavelength_m=0.02}]', "faults[1].kind",
+     "did you mean surface_wave?"),
 ])
 def test_bad_tables_one_line_naming_the_key(value, key, needle):
     with pytest.raises(ScenarioError) as err:
@@ -371,6 +384,96 @@ def test_a_scenario_from_before_the_key_loads_without_faults():
     old = scenario.default().to_dict()
     del old["faults"]  # a metrics.json scenario written before issue 10
     assert scenario.load(None, base=old).data == scenario.default().data
+
+
+# ---------------------------------------------------------------------------------------
+# the surface faults: the true surface (FaultyContact), not the measurement
+# ---------------------------------------------------------------------------------------
+def test_surface_faults_only_change_the_contact_type_when_present(clean):
+    """No surface fault: the environment's parameters stay a Contact (the loop's types,
+    hence its compiled code, unchanged); surface faults whose windows start after the
+    run give every signal of the fault-free run byte for byte."""
+    assert type(build(scenario.load(None, ["duration_s=1"])).environment.params()) is Contact
+    other = build(scenario.load(None, ["duration_s=1", _faults({"kind": "force_stuck"})]))
+    assert type(other.environment.params()) is Contact
+    r = run({"kind": "surface_step", "depth_m": 0.005, "start_s": 5.0},
+            {"kind": "surface_hole", "start_s": 5.0},
+            {"kind": "stiffness_jump", "factor": 3.0, "start_s": 5.0},
+            {"kind": "surface_wave", "amplitude_m": 0.002, "wavelength_m": 0.01, "start_s": 5.0})
+    assert type(r.system.environment.params()) is FaultyContact
+    for s in clean.signals:
+        assert r[s.name].tobytes() == clean[s.name].tobytes(), s.name
+    assert not r["faults_active"].any()
+
+
+def test_surface_step_away_loses_contact_in_the_window_and_finds_it_after():
+    """The start force (5 N on 5000 N/m) presses the tip 1 mm in: a 5 mm step away
+    leaves it in the air at the window's first instant; contact is back after."""
+    r = run({"kind": "surface_step", "depth_m": 0.005, "start_s": 0.3, "end_s": 0.5})
+    t, fn = r["t"].ravel(), r["f_n"].ravel()
+    w = _window(r, 0.3, 0.5)
+    assert (fn[~w & (t < 0.3)] > 0).all()  # in contact before
+    assert fn[w][0] == 0.0 and np.count_nonzero(fn[w] == 0.0) >= 20  # lost at the step
+    assert (r["faults_active"].ravel()[w] == 1.0).all()
+    assert (fn[t >= 0.5] > 0).all()  # the surface back: the tip is in it again
+    assert r.status == "completed" and np.isfinite(r.log).all()
+
+
+def test_surface_hole_gives_no_force_exactly_at_the_sampled_instants_of_the_window():
+    r = run({"kind": "surface_hole", "start_s": 0.3, "end_s": 0.35})
+    t, fn = r["t"].ravel(), r["f_n"].ravel()
+    w = (t >= 0.3) & (t < 0.35)
+    assert w.sum() == 50
+    assert (fn[w] == 0.0).all() and (r["f_contact"][w] == 0.0).all()
+    assert fn[np.argmax(w) - 1] > 0 and fn[t >= 0.35][0] > 0  # the samples around it
+
+
+def _env(*tables, extra=()):
+    sc = scenario.load(None, ["duration_s=1", "environment.friction_mu=0", *extra,
+                              _faults(*tables)])
+    return build(sc).environment
+
+
+def test_stiffness_jump_multiplies_the_force_of_a_static_penetration():
+    env = _env({"kind": "stiffness_jump", "factor": 3.0, "start_s": 1.0, "end_s": 2.0},
+               {"kind": "stiffness_jump", "factor": 0.5, "start_s": 1.5, "end_s": 1.6})
+    p = env.plane.point - 0.001 * env.plane.normal  # 1 mm in
+    k = env.stiffness(0.5)
+    assert env.stiffness(1.2) == k  # the schedule itself is unchanged
+    f0 = env.contact_force(0.5, p)
+    np.testing.assert_allclose(f0, k * 0.001 * env.plane.normal, rtol=1e-9)
+    np.testing.assert_allclose(env.contact_force(1.2, p), 3.0 * f0, rtol=1e-12)
+    np.testing.assert_allclose(env.contact_force(1.55, p), 1.5 * f0, rtol=1e-12)  # both
+    np.testing.assert_array_equal(env.contact_force(2.0, p), f0)  # end_s excluded
+    np.testing.assert_array_equal(env.contact_force(0.999999, p), f0)  # continuous time
+
+
+def test_surface_wave_height_is_the_formula_along_the_path():
+    A, lam = 0.002, 0.01
+    env = _env({"kind": "surface_wave", "amplitude_m": A, "wavelength_m": lam,
+                "start_s": 0.2})
+    d, o, n = env.surface_faults.direction, env.plane.point, env.plane.normal
+    path = build(scenario.load(None, ["duration_s=1"])).path.direction
+    assert d @ n == pytest.approx(0.0, abs=1e-15) and d @ path > 0.96  # 15 deg mismatch
+    np.testing.assert_allclose(np.cross(d, n), np.cross(path, n) / np.linalg.norm(np.cross(path, n)))
+    across = np.cross(n, d)
+    k = env.stiffness(0.5)
+    rng = np.random.default_rng(3)
+    for s in np.concatenate([[0.0, lam / 4, lam / 2, 0.0123], rng.uniform(-0.1, 0.3, 20)]):
+        h = A * math.sin(2 * math.pi * s / lam)
+        for off in (0.0, 0.01):  # anywhere across the path and in height: the same h
+            p = o + s * d + off * across + off * n
+            z, hole = env.surface_offset(0.5, p)
+            assert not hole and z == pytest.approx(h, abs=1e-15)
+            assert env.surface_offset(0.1, p) == (0.0, False)  # before the window
+        p = o + s * d - 0.003 * n  # 3 mm below the plane: f_n = k (3 mm + h)
+        f = env.contact_force(0.5, p)
+        assert f @ n == pytest.approx(k * (0.003 + h), rel=1e-9, abs=1e-9)
+    hole_env = _env({"kind": "surface_hole", "start_s": 0.2, "end_s": 0.3},
+                    {"kind": "surface_step", "depth_m": -0.001})
+    assert hole_env.surface_offset(0.25, o) == (0.001, True)
+    assert not hole_env.contact_force(0.25, o).any()
+    assert hole_env.contact_force(0.3, o) @ n == pytest.approx(k * 0.001)
 
 
 # ---------------------------------------------------------------------------------------
@@ -414,3 +517,29 @@ def test_fsmc_fac_keeps_contact_with_the_sensor_stuck_at_the_stiffness_step():
     r, m = _survives({"kind": "force_stuck", "start_s": 3.0, "end_s": 3.2})
     assert r.status == "completed" and np.isfinite(r.log).all()
     assert m["contact_lost_s"] == 0.0
+
+
+def test_fsmc_fac_survives_a_5_mm_surface_step_away_and_back(fault_free):
+    """The issue's criterion for the surface step (5 mm away for 0.2 s at 5.0 s, during
+    the reference's ramp from 10 to 20 N): finite, contact regained within 0.5 s after the surface
+    returns, force RMS error after it at most 3x the fault-free run's (over the whole
+    run, and over the same stretch of the fault-free run). Measured (docs/faults.md):
+    contact lost 5.000-5.132 s (the FAC presses the tip down to the moved surface), in
+    contact when the surface returns (a 77 N impact), RMS 4.07 N after 5.2 s against
+    1.47 N (whole run) and 1.65 N (same stretch) fault-free."""
+    a, b = 5.0, 5.2
+    r, m = _survives({"kind": "surface_step", "depth_m": 0.005, "start_s": a, "end_s": b})
+    c = simulate(scenario.default())
+    assert r.status == "completed" and np.isfinite(r.log).all()
+    t, fn = r["t"].ravel(), r["f_n"].ravel()
+    assert fn[np.searchsorted(t, a)] == 0.0  # the step leaves the tip in the air
+    back = np.flatnonzero((t >= b) & (fn > 0))[0]
+    assert t[back] - b <= 0.5
+    after = t >= t[back]
+    lost_after = np.count_nonzero(fn[after] <= 0)
+    assert lost_after == 0
+    e = (r["f_d"] - r["f_n"]).ravel()[after]
+    ec = (c["f_d"] - c["f_n"]).ravel()[after]
+    rms = math.sqrt(np.mean(e ** 2))
+    assert rms <= 3 * fault_free["force_rms_error_N"]
+    assert rms <= 3 * math.sqrt(np.mean(ec ** 2))

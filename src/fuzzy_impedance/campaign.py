@@ -66,14 +66,28 @@ FAULTS = {
                                        **_WIN}]},
     "torque_scale": {"0.9": [{"kind": "torque_scale", "factor": 0.9}],
                      "0.7": [{"kind": "torque_scale", "factor": 0.7}]},
+    "surface_step": {"5 mm, 0.2 s": [{"kind": "surface_step", "depth_m": 0.005, **_WIN}],
+                     "20 mm, 0.2 s": [{"kind": "surface_step", "depth_m": 0.02, **_WIN}]},
+    "surface_hole": {"50 ms": [{"kind": "surface_hole", "start_s": 5.0, "end_s": 5.05}],
+                     "200 ms": [{"kind": "surface_hole", **_WIN}]},
+    "stiffness_jump": {"x3, 0.2 s": [{"kind": "stiffness_jump", "factor": 3.0, **_WIN}],
+                       "x0.3, 0.2 s": [{"kind": "stiffness_jump", "factor": 0.3, **_WIN}]},
+    "surface_wave": {"0.5 mm / 20 mm": [{"kind": "surface_wave", "amplitude_m": 0.0005,
+                                         "wavelength_m": 0.02}],
+                     "2 mm / 10 mm": [{"kind": "surface_wave", "amplitude_m": 0.002,
+                                       "wavelength_m": 0.01}]},
 }
 """Fault kind -> {severity label: the scenario's ``faults`` list}."""
 
 
 def family(kind):
-    """The figure a kind belongs to: ``force``, ``encoder`` or ``torque`` (delays and
-    derived velocities go with the encoders: they are the measurement's timing)."""
-    return {"force": "force", "torque": "torque"}.get(kind.split("_")[0], "encoder")
+    """The figure a kind belongs to: ``force``, ``encoder``, ``torque`` or ``surface``
+    (delays and derived velocities go with the encoders: they are the measurement's
+    timing; stiffness jumps with the surface)."""
+    head = kind.split("_")[0]
+    if head in ("force", "torque", "surface"):
+        return head
+    return "surface" if head == "stiffness" else "encoder"
 
 
 def cases(kinds=None):
@@ -180,7 +194,7 @@ def figures(rows, controllers, folder):
     from .outputs import write_atomic
 
     written = []
-    for fam in ("force", "encoder", "torque"):
+    for fam in ("force", "encoder", "torque", "surface"):
         sel = [r for r in rows if r["family"] == fam]
         if not sel:
             continue

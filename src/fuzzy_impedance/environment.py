@@ -12,7 +12,11 @@ model:
   damping and Coulomb friction; :meth:`Environment.params` gives the block's
   compiled parameters, :class:`Contact`.
 * the block's compiled functions: :func:`stiffness` (``k_e(t)``) and
-  :func:`contact_force` (the force on the tip at a position and velocity).
+  :func:`contact_force` (the force on the tip at a position and velocity), slots
+  dispatched on the contact's type: :class:`Contact`, or :class:`FaultyContact` (the
+  scenario's surface faults: a step, a hole, a stiffness jump, a wave, over windows of
+  continuous time; its "stiffness" is the pair ``(k, t)`` so that the contact force
+  knows the time of the RK4 stage it is evaluated at).
 * :func:`mismatched_plane` -- the actual plane: the planned one rotated by a
   mismatch angle about the axis across the path through the start point.
 
@@ -31,6 +35,8 @@ from typing import NamedTuple
 
 import numba as nb
 import numpy as np
+
+from .blocks import Slot
 from ._jit import JIT
 
 STEP = 0
@@ -68,6 +74,55 @@ class Contact(NamedTuple):
     interpolation: int
     k_times: np.ndarray
     k_values: np.ndarray
+
+
+# the surface faults (fuzzy_impedance.faults: surface_step, surface_hole, stiffness_jump,
+# surface_wave): codes of FaultyContact.s_kind, columns of FaultyContact.s_p
+S_STEP, S_HOLE, S_JUMP, S_WAVE = range(4)
+S_START, S_END, S_A, S_B = range(4)
+
+
+class FaultyContact(NamedTuple):
+    """:class:`Contact` with surface faults: the compiled parameters of a true surface that
+    moves, vanishes, stiffens or is wavy over time windows. Chosen by
+    :meth:`Environment.params` only when the environment has surface faults, so the
+    loop without them keeps :class:`Contact` and its compiled code.
+
+    The fields of :class:`Contact`, then
+
+    direction : (3,) float64
+        The path direction projected on this plane (unit), along which a wave's
+        distance ``s = d . (p - point)`` is measured from ``point`` (the task's start).
+    s_kind : (S,) int64
+        Each fault's code: ``S_STEP``, ``S_HOLE``, ``S_JUMP``, ``S_WAVE``.
+    s_p : (S, 4) float64
+        By column: ``S_START``, ``S_END`` the window in s (active for
+        ``start <= t < end`` at any time the contact is evaluated, RK4 stages
+        included; ``end`` inf without an ``end_s``); ``S_A`` a step's ``depth_m`` (m,
+        away from the tool), a jump's ``factor`` or a wave's ``amplitude_m`` (m);
+        ``S_B`` a wave's ``2 pi / wavelength_m`` (rad/m).
+    """
+
+    point: np.ndarray
+    normal: np.ndarray
+    damping: float
+    mu: float
+    v_friction: float
+    interpolation: int
+    k_times: np.ndarray
+    k_values: np.ndarray
+    direction: np.ndarray
+    s_kind: np.ndarray
+    s_p: np.ndarray
+
+
+class SurfaceFaults(NamedTuple):
+    """The surface faults of an :class:`Environment` (Python side): ``kind`` (S,) int64,
+    ``p`` (S, 4) float64 and the path ``direction`` (3,), as in :class:`FaultyContact`."""
+
+    kind: np.ndarray
+    p: np.ndarray
+    direction: np.ndarray
 
 
 SIGNALS = ()  # the contact force is logged by the sensors block
@@ -212,7 +267,7 @@ def breakpoints_slope(times, values, t):
 
 
 @nb.njit(inline="always", **JIT)
-def stiffness(c, t):
+def _stiffness_plain(c, t):
     """Stiffness ``k_e(t)`` of the surface ``c`` (:class:`Contact`), N/m."""
     return breakpoints_value(c.k_times, c.k_values, c.interpolation, t)
 
@@ -236,7 +291,7 @@ def _contact(nx, ny, nz, ox, oy, oz, damping, mu, veps, k, px, py, pz, vx, vy, v
 
 
 @nb.njit(inline="always", **JIT)
-def contact_force(c, k, p, v):
+def _contact_force_plain(c, k, p, v):
     """Force of the surface on the tip, base frame, N, as ``(fx, fy, fz, f_n)``.
 
     ``f = f_n n + f_t`` with the penetration ``depth = -n . (p - p_s)``,
@@ -264,6 +319,88 @@ def contact_force(c, k, p, v):
                     v[0], v[1], v[2])
 
 
+@nb.njit(inline="always", **JIT)
+def _stiffness_faulty(c, t):
+    """``(k, t)``: the schedule's stiffness times the active jumps' factors, and the time
+    (what :func:`contact_force` needs of the time for a :class:`FaultyContact`)."""
+    k = breakpoints_value(c.k_times, c.k_values, c.interpolation, t)
+    P = c.s_p
+    for j in range(c.s_kind.shape[0]):
+        if c.s_kind[j] == S_JUMP:
+            if (t >= P[j, S_START]) & (t < P[j, S_END]):
+                k = k * P[j, S_A]
+    return (k, t)
+
+
+@nb.njit(inline="always", **JIT)
+def _contact_force_faulty(c, kt, p, v):
+    """:func:`contact_force` on a faulty surface at the time carried in ``kt = (k, t)``:
+    the plane moved along its normal by the active steps (``-depth_m``) and waves
+    (``amplitude_m sin(2 pi s / wavelength_m)``), none at all inside a hole."""
+    k = kt[0]
+    t = kt[1]
+    P = c.s_p
+    nrm = c.normal
+    o = c.point
+    d = c.direction
+    z = 0.0  # the surface's offset along its outward normal (towards the tool), m
+    hole = False
+    for j in range(c.s_kind.shape[0]):
+        kd = c.s_kind[j]
+        if (t >= P[j, S_START]) & (t < P[j, S_END]):
+            if kd == S_STEP:
+                z -= P[j, S_A]
+            elif kd == S_HOLE:
+                hole = True
+            elif kd == S_WAVE:
+                s = d[0] * (p[0] - o[0]) + d[1] * (p[1] - o[1]) + d[2] * (p[2] - o[2])
+                z += P[j, S_A] * np.sin(P[j, S_B] * s)
+    if hole:
+        return 0.0, 0.0, 0.0, 0.0
+    return _contact(nrm[0], nrm[1], nrm[2], o[0] + z * nrm[0], o[1] + z * nrm[1],
+                    o[2] + z * nrm[2], c.damping, c.mu, c.v_friction, k, p[0], p[1], p[2],
+                    v[0], v[1], v[2])
+
+
+@nb.njit(inline="always", **JIT)
+def _offset_faulty(c, t, p):
+    """The faulty surface's offset along its outward normal at ``p`` and ``t`` (m), and
+    1.0 inside a hole (else 0.0)."""
+    P = c.s_p
+    o = c.point
+    d = c.direction
+    z = 0.0
+    hole = 0.0
+    for j in range(c.s_kind.shape[0]):
+        kd = c.s_kind[j]
+        if (t >= P[j, S_START]) & (t < P[j, S_END]):
+            if kd == S_STEP:
+                z -= P[j, S_A]
+            elif kd == S_HOLE:
+                hole = 1.0
+            elif kd == S_WAVE:
+                s = d[0] * (p[0] - o[0]) + d[1] * (p[1] - o[1]) + d[2] * (p[2] - o[2])
+                z += P[j, S_A] * np.sin(P[j, S_B] * s)
+    return z, hole
+
+
+# the two functions every plant calls, dispatched on the contact's type at compile time
+# (blocks.Slot): a Contact gets the functions above unchanged, a FaultyContact the
+# faulty ones, whose "stiffness" is the pair (k, t) so that the contact force knows the
+# time of the evaluation (the RK4 stage's) without a change of the plants' calls
+STIFFNESS = Slot("stiffness", ("c", "t"),
+                 "what contact_force needs of the time t: k_e(t) in N/m for a Contact, "
+                 "(k_e(t) times the active stiffness jumps, t) for a FaultyContact")
+CONTACT_FORCE = Slot("contact_force", ("c", "k", "p", "v"),
+                     "force of the surface on the tip, base frame, N, and f_n >= 0")
+STIFFNESS.register(Contact)(_stiffness_plain)
+STIFFNESS.register(FaultyContact)(_stiffness_faulty)
+CONTACT_FORCE.register(Contact)(_contact_force_plain)
+CONTACT_FORCE.register(FaultyContact)(_contact_force_faulty)
+stiffness = STIFFNESS.fn
+contact_force = CONTACT_FORCE.fn
+
+
 @nb.njit(**JIT)
 def _contact_force_at(c, t, p, v, f_out):
     """:func:`contact_force` at time ``t`` for arrays (Python helper's kernel)."""
@@ -272,6 +409,11 @@ def _contact_force_at(c, t, p, v, f_out):
     f_out[1] = fy
     f_out[2] = fz
     return fn
+
+
+@nb.njit(**JIT)
+def _offset_at(c, t, p):
+    return _offset_faulty(c, t, (p[0], p[1], p[2]))
 
 
 @dataclass(frozen=True)
@@ -290,6 +432,9 @@ class Environment:
         Coulomb friction coefficient ``mu`` >= 0.
     friction_velocity : float
         Regularisation speed ``v_eps`` of the friction, m/s, > 0.
+    surface_faults : SurfaceFaults, optional
+        The scenario's surface faults (:func:`fuzzy_impedance.faults.surface_faults`);
+        None (default): the surface as above, at all times.
     """
 
     plane: Plane
@@ -297,13 +442,30 @@ class Environment:
     damping: float = 0.0
     friction_mu: float = 0.1
     friction_velocity: float = 1e-3
+    surface_faults: SurfaceFaults | None = None
 
     def params(self):
-        """The block's compiled parameters, :class:`Contact`."""
-        return Contact(self.plane.point.copy(), self.plane.normal.copy(), float(self.damping),
-                       float(self.friction_mu), float(self.friction_velocity),
-                       INTERPOLATIONS[self.stiffness.interpolation],
-                       self.stiffness.times.copy(), self.stiffness.values.copy())
+        """The block's compiled parameters: :class:`Contact`, or :class:`FaultyContact`
+        when there are surface faults."""
+        base = (self.plane.point.copy(), self.plane.normal.copy(), float(self.damping),
+                float(self.friction_mu), float(self.friction_velocity),
+                INTERPOLATIONS[self.stiffness.interpolation],
+                self.stiffness.times.copy(), self.stiffness.values.copy())
+        sf = self.surface_faults
+        if sf is None:
+            return Contact(*base)
+        return FaultyContact(*base, np.asarray(sf.direction, float).copy(),
+                             np.asarray(sf.kind, np.int64).copy(),
+                             np.asarray(sf.p, float).copy())
+
+    def surface_offset(self, t, p):
+        """The true surface's offset along its outward normal (m, towards the tool) at
+        time ``t`` under the tip position ``p``, and whether it is in a hole:
+        ``(offset_m, in_hole)``; ``(0.0, False)`` without surface faults."""
+        if self.surface_faults is None:
+            return 0.0, False
+        z, hole = _offset_at(self.params(), float(t), np.asarray(p, float))
+        return float(z), bool(hole)
 
     def contact_force(self, t, p, v=(0.0, 0.0, 0.0)):
         """Force of the surface on the tip (base frame, N) at time ``t``."""

@@ -1,5 +1,5 @@
-"""Sensor, encoder, timing and actuator faults: the scenario's ``faults`` list as one
-disturbance block.
+"""Sensor, encoder, timing, actuator and surface faults: the scenario's ``faults`` list as
+one disturbance block (and, for the surface kinds, a faulty contact environment).
 
 A scenario's ``faults`` key is a list of tables (``[[faults]]`` in a file), each with a
 ``kind``, an optional window ``start_s`` / ``end_s`` (default: the whole run), an
@@ -20,7 +20,12 @@ optional ``seed`` and the kind's parameters (:data:`KINDS`; ``docs/faults.md``).
 The block fills the disturbance slot (:mod:`fuzzy_impedance.disturbance`): its
 ``disturb_measurement`` hook applies the force, encoder, velocity and delay faults
 after the sensors, ``disturb_torque`` the torque faults after the actuator, ``disturb_log``
-writes its signals. With no faults the system keeps
+writes its signals. The surface kinds (``surface_step``, ``surface_hole``,
+``stiffness_jump``, ``surface_wave``) change the true surface instead:
+:func:`surface_faults` gives the environment its
+:class:`~fuzzy_impedance.environment.SurfaceFaults` (the plant then evaluates a
+:class:`~fuzzy_impedance.environment.FaultyContact`, windows in continuous time); their
+rows in the FaultSet only count in ``faults_active``. With no faults the system keeps
 :class:`~fuzzy_impedance.disturbance.NoDisturbance` and the loop is the one without
 this module.
 
@@ -58,15 +63,23 @@ from ._jit import JIT, JIT_ALLOC
 ORDER = ("force_bias", "force_drift", "force_noise", "force_saturation", "force_filter",
          "force_spikes", "force_stuck", "force_dropout", "encoder_noise",
          "encoder_quantization", "velocity_from_encoders", "delay", "torque_scale",
-         "torque_pulse")
+         "torque_pulse", "surface_step", "surface_hole", "stiffness_jump", "surface_wave")
 """Every kind, in the order of application (the signal chain); a kind's code is its index.
 The measurement kinds come first (the encoder faults, then the velocity derived from the
-faulted angles, then the delay of the whole faulted measurement), then the torque kinds
-(the compiled hooks rely on it)."""
+faulted angles, then the delay of the whole faulted measurement), then the torque kinds,
+then the surface kinds (the compiled hooks rely on it). The surface kinds act on the
+true surface (:class:`~fuzzy_impedance.environment.FaultyContact`, built by
+:func:`surface_faults`), not in this block: their rows here only count in
+``faults_active``."""
 (FORCE_BIAS, FORCE_DRIFT, FORCE_NOISE, FORCE_SATURATION, FORCE_FILTER, FORCE_SPIKES,
  FORCE_STUCK, FORCE_DROPOUT, ENCODER_NOISE, ENCODER_QUANTIZATION, VELOCITY_FROM_ENCODERS,
- DELAY, TORQUE_SCALE, TORQUE_PULSE) = range(len(ORDER))
-assert DELAY == TORQUE_SCALE - 1 and TORQUE_PULSE == len(ORDER) - 1
+ DELAY, TORQUE_SCALE, TORQUE_PULSE, SURFACE_STEP, SURFACE_HOLE, STIFFNESS_JUMP,
+ SURFACE_WAVE) = range(len(ORDER))
+assert DELAY == TORQUE_SCALE - 1 and TORQUE_PULSE == TORQUE_SCALE + 1
+assert SURFACE_STEP == TORQUE_PULSE + 1 and SURFACE_WAVE == len(ORDER) - 1
+SURFACE_KINDS = ("surface_step", "surface_hole", "stiffness_jump", "surface_wave")
+MAX_SURFACE_M = 0.05
+"""The largest surface step (either way) and wave amplitude, m."""
 assert ENCODER_QUANTIZATION < VELOCITY_FROM_ENCODERS < DELAY
 
 MAX_FORCE = 1e4
@@ -106,6 +119,16 @@ KINDS = {
                                       "a number within +-10000 (N m, added to the joint's torque)")},
     "torque_scale": {"factor": ("factor", (0.0, 10.0), "-",
                                 "a number from 0 to 10, or a list of {n} such numbers (one per joint)")},
+    "surface_step": {"depth_m": ("num", (-MAX_SURFACE_M, MAX_SURFACE_M), "m",
+                                 "a number within +-0.05 (m along the surface's normal; "
+                                 "positive: away from the tool)")},
+    "surface_hole": {},
+    "stiffness_jump": {"factor": ("num>0", (0.0, 100.0), "-",
+                                  "a number > 0, at most 100 (multiplies the stiffness schedule)")},
+    "surface_wave": {"amplitude_m": ("num>=0", (0.0, MAX_SURFACE_M), "m",
+                                     "a number from 0 to 0.05 (m, the height's amplitude)"),
+                     "wavelength_m": ("num>0", (1e-4, 1e3), "m",
+                                      "a number from 1e-4 to 1000 (m, along the path)")},
 }
 assert set(KINDS) == set(ORDER)
 COMMON = {
@@ -114,7 +137,8 @@ COMMON = {
     "end_s": "a number > start_s, at most 1e6 (s; default: the end of the run)",
     "seed": "an integer from 0 to 2^63 - 1 (default: from plant.seed and the fault's place)",
 }
-FAMILY = {k: k.split("_")[0] for k in KINDS}  # force, encoder, velocity, delay, torque
+FAMILY = {k: ("surface" if k in SURFACE_KINDS else k.split("_")[0]) for k in KINDS}
+# force, encoder, velocity, delay, torque, surface
 
 # ---------------------------------------------------------------------------------------
 # validation: plain Python, one-line errors like every scenario key
@@ -427,6 +451,43 @@ def build(faults, n, T, plant_seed):
     return params, state, sigs
 
 
+def surface_faults(faults, direction, normal):
+    """The surface faults of a valid ``faults`` list as the environment's
+    :class:`~fuzzy_impedance.environment.SurfaceFaults` (None without any): a wave's
+    distance ``s`` is measured along the path ``direction`` projected on the true
+    surface (of outward unit ``normal``) and normalised, so it is the distance along the
+    surface, the same at any height above it.
+
+    Their windows are continuous times, ``start_s <= t < end_s`` at every evaluation of
+    the contact (the RK4 stages between the samples included), not whole control periods.
+    """
+    from .environment import S_A, S_B, S_END, S_HOLE, S_JUMP, S_START, S_STEP, S_WAVE, \
+        SurfaceFaults
+
+    codes = {"surface_step": S_STEP, "surface_hole": S_HOLE, "stiffness_jump": S_JUMP,
+             "surface_wave": S_WAVE}
+    rows = [f for f in faults if f["kind"] in codes]
+    if not rows:
+        return None
+    kind = np.array([codes[f["kind"]] for f in rows], np.int64)
+    p = np.zeros((len(rows), 4))
+    for r, f in enumerate(rows):
+        p[r, S_START] = f.get("start_s", 0.0)
+        p[r, S_END] = f.get("end_s", np.inf)
+        k = f["kind"]
+        if k == "surface_step":
+            p[r, S_A] = f["depth_m"]
+        elif k == "stiffness_jump":
+            p[r, S_A] = f["factor"]
+        elif k == "surface_wave":
+            p[r, S_A] = f["amplitude_m"]
+            p[r, S_B] = 2.0 * math.pi / f["wavelength_m"]
+    nrm = np.asarray(normal, float)
+    d = np.asarray(direction, float)
+    d = d - (d @ nrm) * nrm
+    return SurfaceFaults(kind, p, d / np.linalg.norm(d))
+
+
 # ---------------------------------------------------------------------------------------
 # compiled: the generator and the three hooks
 # ---------------------------------------------------------------------------------------
@@ -488,7 +549,7 @@ def _measure(params, state, t, meas):
         if (t < P[j, ON]) | (t >= P[j, OFF]):
             continue
         active += 1.0
-        if kd >= TORQUE_SCALE:
+        if kd >= TORQUE_SCALE:  # the torque kinds, and the surface's (in the contact)
             continue
         first = mem[j, STARTED] == 0.0
         mem[j, STARTED] = 1.0
@@ -612,7 +673,7 @@ def _torque(params, state, t, tau):
         out[c + i] = tau[i]
     for j in range(params.kind.shape[0]):
         kd = params.kind[j]
-        if kd < TORQUE_SCALE:
+        if (kd < TORQUE_SCALE) | (kd > TORQUE_PULSE):
             continue
         if (t < P[j, ON]) | (t >= P[j, OFF]):
             continue

@@ -40,7 +40,8 @@ class System:
     planned : Plane
         The surface the task was planned on.
     environment : Environment
-        The actual surface.
+        The actual surface (with the scenario's surface faults, if any: its
+        ``params()`` is then a :class:`~fuzzy_impedance.environment.FaultyContact`).
     path : Path
     force : ForceProfile
     controller : Controller
@@ -190,5 +191,8 @@ def build(scenario: Scenario, controller: str | None = None) -> System:
         dist, dstate, dsignals = faults.build(scenario.data["faults"], n, scenario.control_period,
                                               pl["seed"])
         extra = dict(disturbance=dist, disturbance_state=dstate, disturbance_signals=dsignals)
+        sf = faults.surface_faults(scenario.data["faults"], d, actual.normal)
+        if sf is not None:  # else the Contact of before: its compiled code unchanged
+            environment = dataclasses.replace(environment, surface_faults=sf)
     return System(scenario, plant, nominal, planned, environment, path, force, ctrl, actuator,
                   q0, np.zeros(n), compiled_plant=compiled_plant(plant), **extra)
