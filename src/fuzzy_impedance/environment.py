@@ -333,36 +333,6 @@ def _stiffness_faulty(c, t):
 
 
 @nb.njit(inline="always", **JIT)
-def _contact_force_faulty(c, kt, p, v):
-    """:func:`contact_force` on a faulty surface at the time carried in ``kt = (k, t)``:
-    the plane moved along its normal by the active steps (``-depth_m``) and waves
-    (``amplitude_m sin(2 pi s / wavelength_m)``), none at all inside a hole."""
-    k = kt[0]
-    t = kt[1]
-    P = c.s_p
-    nrm = c.normal
-    o = c.point
-    d = c.direction
-    z = 0.0  # the surface's offset along its outward normal (towards the tool), m
-    hole = False
-    for j in range(c.s_kind.shape[0]):
-        kd = c.s_kind[j]
-        if (t >= P[j, S_START]) & (t < P[j, S_END]):
-            if kd == S_STEP:
-                z -= P[j, S_A]
-            elif kd == S_HOLE:
-                hole = True
-            elif kd == S_WAVE:
-                s = d[0] * (p[0] - o[0]) + d[1] * (p[1] - o[1]) + d[2] * (p[2] - o[2])
-                z += P[j, S_A] * np.sin(P[j, S_B] * s)
-    if hole:
-        return 0.0, 0.0, 0.0, 0.0
-    return _contact(nrm[0], nrm[1], nrm[2], o[0] + z * nrm[0], o[1] + z * nrm[1],
-                    o[2] + z * nrm[2], c.damping, c.mu, c.v_friction, k, p[0], p[1], p[2],
-                    v[0], v[1], v[2])
-
-
-@nb.njit(inline="always", **JIT)
 def _offset_faulty(c, t, p):
     """The faulty surface's offset along its outward normal at ``p`` and ``t`` (m), and
     1.0 inside a hole (else 0.0)."""
@@ -382,6 +352,22 @@ def _offset_faulty(c, t, p):
                 s = d[0] * (p[0] - o[0]) + d[1] * (p[1] - o[1]) + d[2] * (p[2] - o[2])
                 z += P[j, S_A] * np.sin(P[j, S_B] * s)
     return z, hole
+
+
+@nb.njit(inline="always", **JIT)
+def _contact_force_faulty(c, kt, p, v):
+    """:func:`contact_force` on a faulty surface at the time carried in ``kt = (k, t)``:
+    the plane moved along its normal by the active steps (``-depth_m``) and waves
+    (``amplitude_m sin(2 pi s / wavelength_m)``), none at all inside a hole."""
+    k = kt[0]
+    z, hole = _offset_faulty(c, kt[1], p)
+    nrm = c.normal
+    o = c.point
+    if hole > 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    return _contact(nrm[0], nrm[1], nrm[2], o[0] + z * nrm[0], o[1] + z * nrm[1],
+                    o[2] + z * nrm[2], c.damping, c.mu, c.v_friction, k, p[0], p[1], p[2],
+                    v[0], v[1], v[2])
 
 
 # the two functions every plant calls, dispatched on the contact's type at compile time
