@@ -590,12 +590,7 @@ def cmd_reproduce(args):
     folder = outputs.RunFolder(args.out, "reproduce", args.overwrite, command="reproduce")
     check_machine(sc, args.out or "runs", runs_in_memory=len(reproduce.CONTROLLER_ORDER) + 1)
     with folder:
-        try:  # an unreachable start is found before any run
-            from .simulate import build
-            build(sc)
-        except ScenarioError as exc:
-            raise _reworded(exc, sc) from None
-        compile_notice()
+        _check_start(sc)
         with folder.errors():
             rows = reproduce.reproduce(sc, folder.path, progress=sys.stderr.isatty())
             _stop_if_interrupted()  # a run stopped by Ctrl-C: the table would mix partial runs
@@ -678,6 +673,36 @@ def cmd_study(args):
     return EXIT_OK
 
 
+def _check_start(sc):
+    """An unreachable start is found before any run (one line, exit 2); then say whether
+    the kernels must compile."""
+    from .scenario import ScenarioError
+    from .simulate import build
+
+    try:
+        build(sc)
+    except ScenarioError as exc:
+        raise _reworded(exc, sc) from None
+    compile_notice()
+
+
+def _write_table(folder, stem, md, rows, **extra):
+    """``stem.md`` (``md``), ``stem.csv`` (the rows, header first) and ``stem.json``
+    (``{"rows": rows, **extra}``, strict) into ``folder``, each atomically."""
+    import csv
+    import io
+
+    from . import outputs
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    outputs.write_atomic(folder / f"{stem}.md", md)
+    outputs.write_atomic(folder / f"{stem}.csv", buf.getvalue())
+    write_json(folder / f"{stem}.json", {"rows": rows, **extra})
+
+
 def _names(text, option, allowed):
     """A comma list of names from ``allowed`` (one-line error naming the option)."""
     items = [x.strip() for x in text.split(",") if x.strip()]
@@ -689,12 +714,8 @@ def _names(text, option, allowed):
 
 
 def cmd_faults(args):
-    import csv
-    import io
-
     from . import campaign, outputs, study
     from .controllers import registry
-    from .scenario import ScenarioError
 
     controllers = (_names(args.controllers, "controllers", registry.names())
                    if args.controllers is not None else registry.names())
@@ -705,24 +726,13 @@ def cmd_faults(args):
     folder = outputs.RunFolder(args.out, "faults", args.overwrite, command="faults")
     check_machine(sc, args.out or "runs")
     with folder:
-        try:
-            from .simulate import build
-            build(sc)
-        except ScenarioError as exc:
-            raise _reworded(exc, sc) from None
-        compile_notice()
+        _check_start(sc)
         runs = study.run(spec, executor=scheduler, workers=args.workers, out=folder.path)
         rows = campaign.table(spec, runs)
         md = campaign.markdown(rows, controllers)
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        w.writeheader()
-        w.writerows(rows)
         with folder.errors():
-            outputs.write_atomic(folder.path / "faults.md", md)
-            outputs.write_atomic(folder.path / "faults.csv", buf.getvalue())
-            write_json(folder.path / "faults.json", {"rows": rows, "rules": campaign.RULES,
-                                                     "scenario": sc.to_dict()})
+            _write_table(folder.path, "faults", md, rows, rules=campaign.RULES,
+                         scenario=sc.to_dict())
             figs = campaign.figures(rows, controllers, folder.path)
             folder.write_marker("completed")
         final = folder.commit()
@@ -733,9 +743,6 @@ def cmd_faults(args):
 
 
 def cmd_robustness(args):
-    import csv
-    import io
-
     from . import experiments, outputs, scenario
     from .scenario import ScenarioError
 
@@ -745,14 +752,11 @@ def cmd_robustness(args):
     if args.controllers is not None:
         from .controllers import registry
 
-        controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
-        names = registry.names()
-        bad = [c for c in controllers if c not in names]
-        if bad or not {"impedance", "fsmc+fac"} <= set(controllers):
-            raise UsageError(f"--controllers {args.controllers!r}: "
-                             f"{f'{bad[0]!r} is not registered' if bad else 'lacks impedance or fsmc+fac'}"
-                             f"; allowed: a comma list of {', '.join(names)} with impedance and "
-                             "fsmc+fac (the ratios compare them)")
+        controllers = _names(args.controllers, "controllers", registry.names())
+        if not {"impedance", "fsmc+fac"} <= set(controllers):
+            raise UsageError(f"--controllers {args.controllers!r}: lacks impedance or fsmc+fac; "
+                             "allowed: a comma list with impedance and fsmc+fac (the ratios "
+                             "compare them)")
     sc = _load(args.scenario, args.overrides)
     for opt, key, values in (("angles", "environment.mismatch_deg", angles), ("seeds", "plant.seed", seeds)):
         for v in values:  # validate every value before running anything
@@ -763,24 +767,13 @@ def cmd_robustness(args):
     folder = outputs.RunFolder(args.out, "robustness", args.overwrite, command="robustness")
     check_machine(sc, args.out or "runs")
     with folder:
-        try:
-            from .simulate import build
-            build(sc)
-        except ScenarioError as exc:
-            raise _reworded(exc, sc) from None
-        compile_notice()
+        _check_start(sc)
         rows = experiments.robustness(sc, angles, seeds, controllers=controllers,
                                       workers=args.workers, scheduler=_scheduler(args.scheduler),
                                       out=folder.path)
         md = experiments.markdown(rows)
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        w.writeheader()
-        w.writerows(rows)
         with folder.errors():
-            outputs.write_atomic(folder.path / "robustness.md", md)
-            write_json(folder.path / "robustness.json", {"rows": rows, "scenario": sc.to_dict()})
-            outputs.write_atomic(folder.path / "robustness.csv", buf.getvalue())
+            _write_table(folder.path, "robustness", md, rows, scenario=sc.to_dict())
             folder.write_marker("completed")
         final = folder.commit()
     sys.stdout.write(md)
