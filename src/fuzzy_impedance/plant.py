@@ -345,28 +345,31 @@ def closed_form(model) -> ClosedForm3:
     return ClosedForm3(model.params)
 
 
+def _fast_path(model, general):
+    """The closed-form parameters of ``model`` where there is one (the 3-joint PUMA:
+    ``model.fast_path == "closed_form"``; any planar two-link arm: :func:`planar2`), else
+    (or with ``general``) None. They serve as plant and as model alike."""
+    if general:
+        return None
+    if getattr(model, "fast_path", None) == "closed_form":
+        return closed_form(model)
+    return planar2(model)
+
+
 def compiled_plant(model, general=False):
-    """The plant block's parameters for ``model``: a closed form where there is one (the
-    3-joint PUMA: ``model.fast_path == "closed_form"``; any planar two-link arm:
-    :func:`planar2`), else (or with ``general``) the recursive Newton-Euler kernels."""
-    if not general:
-        if getattr(model, "fast_path", None) == "closed_form":
-            return closed_form(model)
-        p2 = planar2(model)
-        if p2 is not None:
-            return p2
-    n = model.n
-    return SerialPlant(model.arm, model.workspace(), np.zeros((8, n)), np.zeros(3))
+    """The plant block's parameters for ``model``: a closed form where there is one
+    (:func:`_fast_path`), else (or with ``general``) the recursive Newton-Euler kernels."""
+    fast = _fast_path(model, general)
+    if fast is not None:
+        return fast
+    return SerialPlant(model.arm, model.workspace(), np.zeros((8, model.n)), np.zeros(3))
 
 
 def compiled_model(model, general=False):
     """The ``model_terms`` parameters of a controller's model (as :func:`compiled_plant`)."""
-    if not general:
-        if getattr(model, "fast_path", None) == "closed_form":
-            return closed_form(model)
-        p2 = planar2(model)
-        if p2 is not None:
-            return p2
+    fast = _fast_path(model, general)
+    if fast is not None:
+        return fast
     return SerialModel(model.arm, model.workspace(), np.zeros((model.n, model.n)))
 
 
