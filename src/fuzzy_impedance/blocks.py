@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
 from numba.extending import overload
 
 from ._jit import JIT
@@ -99,3 +100,13 @@ class Slot:
     def __repr__(self):
         names = ", ".join(c.__name__ for c in self.implementations)
         return f"Slot({self.name}: {self.contract}; implementations: {names})"
+
+
+def fresh(state):
+    """A deep copy of a block's state (a NamedTuple of arrays, scalars and nested
+    NamedTuples): the arrays copied, the rest shared."""
+    if isinstance(state, np.ndarray):
+        return state.copy()
+    if isinstance(state, tuple):
+        return type(state)(*(fresh(x) for x in state))
+    return state

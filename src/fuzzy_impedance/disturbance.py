@@ -27,7 +27,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numba as nb
-import numpy as np
 from numba.extending import overload
 
 from .blocks import Slot
@@ -69,15 +68,6 @@ def _disturb_log(params, state, log, k, cols, b):
     exec("def _impl(params, state, log, k, cols, b):\n"
          "    return _step(params, state, log, k, cols, b)\n", env)
     return env["_impl"]
-
-
-def fresh(state):
-    """A copy of a disturbance state (NamedTuple of arrays and tuples) to run from."""
-    if isinstance(state, np.ndarray):
-        return state.copy()
-    if isinstance(state, tuple):
-        return type(state)(*(fresh(x) for x in state))
-    return state
 
 
 class NoDisturbance(NamedTuple):

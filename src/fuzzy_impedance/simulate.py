@@ -34,9 +34,9 @@ import numpy as np
 
 from . import plant as pb
 from .actuator import actuate, signals as actuator_signals
-from .blocks import Signal
+from .blocks import Signal, fresh
 from .controllers.base import controller_step, log_controller
-from .disturbance import disturb_log, disturb_measurement, disturb_torque, fresh
+from .disturbance import disturb_log, disturb_measurement, disturb_torque
 from .environment import stiffness
 from .result import Result
 from .scenario import Scenario

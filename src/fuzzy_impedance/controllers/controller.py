@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from ..blocks import fresh
 from ..plant import model_work
 from ..taskframe import SIGNALS as FRAME_SIGNALS, TaskFrameState
 from ..trajectory import Reference
@@ -58,14 +59,6 @@ def _copy_into(dst, src):
             d[...] = s
         elif isinstance(d, tuple):
             _copy_into(d, s)
-
-
-def _fresh(x):
-    if isinstance(x, np.ndarray):
-        return x.copy()
-    if isinstance(x, tuple):
-        return type(x)(*(_fresh(v) for v in x))
-    return x
 
 
 _BAD_INPUT = ("", "q and qd must have n entries, f_meas 3", "q or qd is not finite",
@@ -137,7 +130,7 @@ class Controller:
         self.name = name
         self.params = params
         self.state = state
-        self._initial = _fresh(state)
+        self._initial = fresh(state)
         self.signals_declared = signals
 
     @property
