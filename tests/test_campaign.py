@@ -13,18 +13,21 @@ from fuzzy_impedance import campaign, scenario
 
 def _row(**kw):
     r = {"status": "completed", "contact_lost_s": 0.0, "force_rms_error_N": 1.0,
-         "torque_saturated_s": 0.0}
+         "force_rms_after_recovery_N": 1.0, "torque_saturated_s": 0.0, "speed_limited_s": 0.0,
+         "recovered": True, "time_to_recover_s": 0.0}
     r.update(kw)
     return r
 
 
 @pytest.mark.parametrize("row, expected", [
     (_row(), "survived"),
-    (_row(force_rms_error_N=2.9), "survived"),
-    (_row(force_rms_error_N=3.1), "degraded"),
-    (_row(contact_lost_s=0.01), "degraded"),
+    (_row(force_rms_after_recovery_N=2.9, force_rms_error_N=5.0), "survived"),
+    (_row(force_rms_after_recovery_N=3.1), "degraded"),
+    (_row(contact_lost_s=0.4, time_to_recover_s=0.4), "survived"),  # regained within 0.5 s
     (_row(torque_saturated_s=0.002), "degraded"),
-    (_row(contact_lost_s=0.6), "contact lost"),
+    (_row(speed_limited_s=0.002), "degraded"),
+    (_row(contact_lost_s=0.6, time_to_recover_s=0.6), "contact lost"),
+    (_row(contact_lost_s=0.1, time_to_recover_s=0.1, recovered=False), "contact lost"),
     (_row(status="diverged", contact_lost_s=2.0), "diverged"),
     (_row(status="failed"), "not run"),
 ])

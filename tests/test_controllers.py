@@ -65,13 +65,19 @@ def test_centres_move_only_while_force_error_persists():
 
 
 def test_paper_inverse_model_scale_limit_cycles():
-    """The paper's 0.25 output scale (documented deviation): bounded force, drifting centres."""
-    sc = scenario.load(None, ["duration_s=20", "controller.fac.inverse_model_scales=[8, 6, 0.25]"])
+    """The paper's 0.25 output scale (documented deviation): bounded force, drifting centres
+    (without the centres' bound); the bound (controller.safety.centre_bound_N, 100 N =
+    40 in centre units) stops the drift there."""
+    sc = scenario.load(None, ["duration_s=20", "controller.fac.inverse_model_scales=[8, 6, 0.25]",
+                              "controller.safety.centre_bound_N=0"])
     r = simulate(sc)
     ef = metrics.force_error(r)[12000:]
     c = r["centres"]
     assert ef.std() > 0.3  # a sustained oscillation ...
     assert np.max(np.abs(c[-1])) > np.max(np.abs(c[10000])) + 5.0  # ... and the outer centres drift
+    assert np.max(np.abs(c)) > 45.0
+    bounded = simulate(sc.with_overrides(controller__safety__centre_bound_N=100.0))["centres"]
+    assert np.max(np.abs(bounded)) == 40.0
     dflt = metrics.force_error(simulate(sc.with_overrides(controller__fac__inverse_model_scales=[8, 6, 0.05])))
     assert dflt[12000:].std() < 0.05
 

@@ -510,13 +510,23 @@ def test_fsmc_fac_survives(name, fault_free):
     assert m["force_rms_error_N"] <= 3 * fault_free["force_rms_error_N"]
 
 
-@pytest.mark.xfail(strict=True, reason="a sensor stuck at the stiffness step (3 s) freezes at the "
-                   "23 N spike: the FAC backs off, contact is lost for 0.49 s and found again at "
-                   "its learning rate; no contact-loss guard yet (docs/faults.md)")
-def test_fsmc_fac_keeps_contact_with_the_sensor_stuck_at_the_stiffness_step():
+def test_fsmc_fac_keeps_contact_with_the_sensor_stuck_at_the_stiffness_step(fault_free):
+    """A sensor stuck at the stiffness step (3 s) freezes at the 23 N spike. Without the
+    guards the FAC backed off on the frozen spike and lost contact for 0.49 s; with them
+    the repeated sample is invalid after 10 ms (controller.safety.stuck_s), the FAC holds
+    the tip still (u_FAC balancing the last valid force) and learns nothing until the
+    sensor is back: contact kept."""
     r, m = _survives({"kind": "force_stuck", "start_s": 3.0, "end_s": 3.2})
     assert r.status == "completed" and np.isfinite(r.log).all()
     assert m["contact_lost_s"] == 0.0
+    assert m["force_rms_error_N"] <= 3 * fault_free["force_rms_error_N"]
+    t, valid, frozen = r["t"].ravel(), r["force_valid"].ravel(), r["learning_frozen"].ravel()
+    bad = t[valid == 0.0]
+    assert abs(bad[0] - 3.01) < 1.5e-3 and abs(bad[-1] - 3.199) < 1.5e-3
+    assert np.array_equal(valid == 0.0, frozen == 1.0)
+    c = r["centres"]
+    i0, i1 = np.searchsorted(t, [3.0105, 3.199])
+    assert np.array_equal(c[i0], c[i1])  # no learning on the frozen samples
 
 
 def test_fsmc_fac_survives_a_5_mm_surface_step_away_and_back(fault_free):

@@ -7,11 +7,15 @@ controller's fault-free run and given a status by these rules, in order:
 
 * ``diverged``: the simulation stopped at a non-finite value or a runaway
   (``status`` "diverged" in the runs table);
-* ``contact lost``: out of contact for more than :data:`CONTACT_LOST_S` in total;
-* ``degraded``: out of contact at all, or the force RMS error above
-  :data:`DEGRADED_RATIO` times the fault-free run's, or a torque saturated longer than
-  the fault-free run;
-* ``survived``: otherwise.
+* ``contact lost``: contact not regained: the run ends out of contact, or one loss
+  lasted longer than :data:`CONTACT_LOST_S` (``time_to_recover_s``);
+* ``degraded``: the force RMS error after the last return to contact
+  (``force_rms_after_recovery_N``; the whole run's when contact was never lost) above
+  :data:`DEGRADED_RATIO` times the fault-free run's force RMS, or a torque saturated or a
+  joint speed limited longer than in the fault-free run;
+* ``survived``: otherwise (the issue's criterion: finite, contact regained within
+  0.5 s, force RMS after recovery at most 3x; the FAC's centres are within their bounds by
+  construction, ``controller.safety.centre_bound_N``).
 
 (``not run``: the study could not run it; its reason is in ``runs.csv``.)
 
@@ -23,9 +27,9 @@ from __future__ import annotations
 import math
 
 CONTACT_LOST_S = 0.5
-"""Total time out of contact beyond which a run is ``contact lost`` (s)."""
+"""A loss of contact longer than this (s) is ``contact lost``."""
 DEGRADED_RATIO = 3.0
-"""Force RMS error above this multiple of the fault-free run's: ``degraded``."""
+"""Force RMS error after recovery above this multiple of the fault-free run's: ``degraded``."""
 STATUSES = ("survived", "degraded", "contact lost", "diverged", "not run")
 
 _WIN = {"start_s": 5.0, "end_s": 5.2}  # windows inside the constant 20 N stretch of the task
@@ -117,13 +121,18 @@ def status(row, clean):
         return "diverged"
     if row["status"] != "completed":  # invalid, error, failed: see the runs table's reason
         return "not run"
-    if row["contact_lost_s"] > CONTACT_LOST_S:
+    if not row["recovered"] or row["time_to_recover_s"] > CONTACT_LOST_S:
         return "contact lost"
-    ratio = row["force_rms_error_N"] / clean["force_rms_error_N"]
-    if (row["contact_lost_s"] > 0 or not ratio <= DEGRADED_RATIO
-            or row["torque_saturated_s"] > clean["torque_saturated_s"]):
+    ratio = row["force_rms_after_recovery_N"] / clean["force_rms_error_N"]
+    if (not ratio <= DEGRADED_RATIO or row["torque_saturated_s"] > clean["torque_saturated_s"]
+            or row["speed_limited_s"] > clean["speed_limited_s"]):
         return "degraded"
     return "survived"
+
+
+def _number(v):
+    """A float, NaN for a missing value (None: e.g. no re-contact)."""
+    return math.nan if v is None else float(v)
 
 
 def table(sp, runs):
@@ -147,8 +156,14 @@ def table(sp, runs):
                      "force_rms_ratio": rel("force_rms_error_N"),
                      "path_rms_ratio": rel("position_rms_error_mm"),
                      "chattering_ratio": rel("chattering_Nm_per_step"),
+                     "after_recovery_ratio": float(r["force_rms_after_recovery_N"]
+                                                   / c["force_rms_error_N"]),
                      "contact_lost_s": float(r["contact_lost_s"]),
+                     "contact_losses": int(r["contact_losses"]),
+                     "time_to_recover_s": float(r["time_to_recover_s"]),
+                     "peak_recontact_force_N": _number(r.get("peak_recontact_force_N")),
                      "torque_saturated_s": float(r["torque_saturated_s"]),
+                     "speed_limited_s": float(r["speed_limited_s"]),
                      "max_abs_torque_Nm": float(r["max_abs_torque_Nm"])})
     return rows
 
@@ -176,9 +191,10 @@ def markdown(rows, controllers):
 
 
 RULES = (f"Status rules, in order: **diverged** (the simulation stopped: non-finite or runaway); "
-         f"**contact lost** (out of contact more than {CONTACT_LOST_S:g} s in total); "
-         f"**degraded** (out of contact at all, or force RMS above {DEGRADED_RATIO:g}x the "
-         "fault-free run's, or saturated longer than it); **survived** otherwise.")
+         f"**contact lost** (the run ends out of contact, or one loss of contact lasted more than "
+         f"{CONTACT_LOST_S:g} s); **degraded** (force RMS after the last return to contact above "
+         f"{DEGRADED_RATIO:g}x the fault-free run's, or saturated or speed-limited longer than "
+         "it); **survived** otherwise.")
 
 
 def figures(rows, controllers, folder):

@@ -27,6 +27,9 @@ import numpy as np
 STATUSES = ("completed", "diverged", "interrupted")
 
 _CHUNK_ROWS = 65536
+RECONTACT_WINDOW_S = 0.2
+"""``peak_recontact_force_N`` is the largest normal force within this time (s) after each
+return to contact."""
 
 
 def first_nonfinite_row(log):
@@ -122,8 +125,22 @@ class Summary:
         self.n_dtau = 0
         self.contact_lost = 0
         self.saturated = 0
+        self.speed_limited = 0
         self.last_tau = None
         self.last_centres = None
+        # contact episodes (true force): rows out of contact after the first contact
+        self.touched = False       # in contact at least once
+        self.out_rows = 0          # rows of the current episode out of contact (0: in contact)
+        self.longest_out = 0       # rows of the longest episode
+        self.returns = 0           # episodes ended by a return to contact
+        self.peak_recontact = -np.inf
+        self.window_left = 0       # rows of the re-contact window still to come
+        row_s = system.scenario.control_period * self.every
+        self.window_rows = max(1, int(round(RECONTACT_WINDOW_S / row_s)))
+        self.sum_after = 0.0       # sum of e_f^2 since the last return to contact
+        self.n_after = 0
+        self.losses_detected = 0   # losses the controller detected (contact_mode 0 -> 1)
+        self.last_mode = 0.0
 
     @classmethod
     def of(cls, result):
@@ -160,17 +177,69 @@ class Summary:
         if full.shape[0] >= 2:
             self.sum_dtau += np.sum(np.abs(np.diff(full, axis=0)).sum(axis=1))
             self.n_dtau += full.shape[0] - 1
-        self.contact_lost += int(np.count_nonzero(self._get(rows, "f_n") <= 0.0))
+        fn = self._get(rows, "f_n")
+        self.contact_lost += int(np.count_nonzero(fn <= 0.0))
         self.saturated += int(np.count_nonzero(self._get(rows, "saturated") > 0))
+        self._episodes(fn, np.square(ef))
+        if "contact_mode" in self._col:
+            mode = self._get(rows, "contact_mode")
+            was = np.concatenate([[self.last_mode], mode[:-1]])
+            self.losses_detected += int(np.count_nonzero((was == 0.0) & (mode != 0.0)))
+            self.last_mode = float(mode[-1])
+            self.speed_limited += int(np.count_nonzero(self._get(rows, "speed_limited") > 0))
         self.last_tau = tau[-1].copy()
         if self.n_centres:
             self.last_centres = self._get(rows, "centres", vector=True)[-1].copy()
         self.rows += rows.shape[0]
 
+    def _episodes(self, fn, ef2):
+        """Follow the contact episodes over the next rows: ``fn`` the true normal force (N),
+        ``ef2`` the squared force error (N^2)."""
+        out = fn <= 0.0
+        start = 0
+        if not self.touched:
+            inside = np.flatnonzero(~out)
+            if inside.size == 0:
+                return
+            start = int(inside[0])
+            self.touched = True
+        out, fn, ef2 = out[start:], fn[start:], ef2[start:]
+        # returns to contact: rows in contact after a row out of contact
+        prev = np.concatenate([[self.out_rows > 0], out[:-1]])
+        back = np.flatnonzero(prev & ~out)
+        went = np.flatnonzero(~prev & out)
+        for b in back:
+            began = went[went < b]
+            length = b - began[-1] if began.size else self.out_rows + b
+            self.longest_out = max(self.longest_out, int(length))
+            self.returns += 1
+            self.window_left = self.window_rows
+            self.peak_recontact = max(self.peak_recontact,
+                                      float(np.max(fn[b:b + self.window_rows])))
+        if not back.size and self.window_left > 0:  # a window from an earlier chunk
+            self.peak_recontact = max(self.peak_recontact, float(np.max(fn[:self.window_left])))
+        last_back = int(back[-1]) if back.size else -1
+        self.window_left = max(0, self.window_left - (out.shape[0] - max(last_back, 0)))
+        if back.size:
+            self.sum_after = float(np.sum(ef2[last_back:]))
+            self.n_after = out.shape[0] - last_back
+        else:
+            self.sum_after += float(np.sum(ef2))
+            self.n_after += out.shape[0]
+        # the episode open at the end of these rows
+        if out[-1]:
+            began = went[-1] if went.size else None
+            self.out_rows = (out.shape[0] - began) if began is not None and began > last_back \
+                else self.out_rows + out.shape[0]
+        else:
+            self.out_rows = 0
+        self.longest_out = max(self.longest_out, self.out_rows)
+
     def values(self, T):
         """The metrics of the rows taken (``T``: the control period, s)."""
         n = self.rows
         nan = float("nan")
+        row_s = T * self.every
 
         def mx(v):
             return float(v) if n else nan
@@ -186,6 +255,13 @@ class Summary:
             "chattering_Nm_per_step": float(self.sum_dtau / self.n_dtau) if self.n_dtau else 0.0,
             "contact_lost_s": float(self.contact_lost * (T * self.every)),
             "torque_saturated_s": float(self.saturated * (T * self.every)),
+            "speed_limited_s": float(self.speed_limited * row_s),
+            "contact_losses": int(self.losses_detected),
+            "time_to_recover_s": float(self.longest_out * row_s),
+            "recovered": self.touched and self.out_rows == 0,
+            "peak_recontact_force_N": float(self.peak_recontact) if self.returns else None,
+            "force_rms_after_recovery_N": (float(np.sqrt(self.sum_after / self.n_after))
+                                           if self.n_after else nan),
             "final_centres": self._named_centres(n),
         }
 
@@ -299,6 +375,12 @@ def compute(result):
         "chattering_Nm_per_step": v["chattering_Nm_per_step"],
         "contact_lost_s": v["contact_lost_s"],
         "torque_saturated_s": v["torque_saturated_s"],
+        "speed_limited_s": v["speed_limited_s"],
+        "contact_losses": v["contact_losses"],
+        "time_to_recover_s": v["time_to_recover_s"],
+        "recovered": v["recovered"],
+        "peak_recontact_force_N": v["peak_recontact_force_N"],
+        "force_rms_after_recovery_N": v["force_rms_after_recovery_N"],
         "sensor_faults": int(getattr(result.system.controller.state, "sensor_faults", [0])[0]),
         "final_centres": v["final_centres"],
         "simulated_s": float(simulated),

@@ -92,6 +92,19 @@ SCHEMA = {
     "controller.fac.inverse_core": ("choice:dead-zone,none", "-", '"dead-zone" or "none"', "Cores of Table 2's input labels: \"dead-zone\" trapezoids with cores of half-width 1/12 (the paper's 'trapezoidal shape'; no learning while |e_f| < 8/12 N and |delta e_f| < 6/12 of its half-width), \"none\" triangles (learning at any error, no steady bias)."),
     "controller.fac.core_integral_m_per_Ns": ("float>=0", "m/(N s)", "0 to 1", "Integral action inside the dead zone of Table 2's cores (controller.fac.inverse_core = \"dead-zone\"): there the learning adds p = this x e_f x T_outer / flc output scale to the active centres (only C22 fires there), i.e. du_FAC/dt = this x e_f, instead of nothing; removes the steady force bias of up to 8/12 N the dead zone leaves. 0: none (the paper's tables). Stability needs it well below B_d1 / (M_d1 K_d1) = 0.0126."),
     "controller.fac.conjunction": ("choice:product,min", "-", '"product" or "min"', "T-norm of the two-input fuzzy systems."),
+    # the guards (controllers/safety.py, docs/faults.md "Safe behaviour"): every controller
+    "controller.safety.contact_loss": ("bool", "-", "true / false", "Contact-loss guard: while f_d exceeds regain_force_N, a measured normal force below loss_force_N for debounce_s is a loss; the controller then re-approaches along its last normal (x_c = x + B_d1 approach_speed / K_d1: at approach_speed in free space, pressing with at most B_d1 x approach_speed) for at most approach_limit_m, and resumes the task (force reference blended in from the measured force over controller.bumpless_blend_s) once the force is at least regain_force_N for debounce_s."),
+    "controller.safety.loss_force_N": ("float>0", "N", "> 0, at most 10000, at most regain_force_N", "Measured normal force below which the contact counts as lost."),
+    "controller.safety.regain_force_N": ("float>0", "N", "> 0, at most 10000, at least loss_force_N", "Measured normal force from which the contact counts as found again (and below which f_d expects no contact)."),
+    "controller.safety.debounce_s": ("float>0", "s", "> 0, at most 10 (rounded to whole control periods, at least one)", "How long a loss or a regain must last to count."),
+    "controller.safety.approach_speed_m_per_s": ("float>0", "m/s", "> 0, at most 1", "Speed of the re-approach along the last normal (free space)."),
+    "controller.safety.approach_limit_m": ("float>=0", "m", "0 to 1", "Longest travel of a re-approach; then the tip stops and waits for the surface."),
+    "controller.safety.freeze_learning": ("bool", "-", "true / false", "Freeze the outer loop's learning and integrals (FAC centres, the baselines' integrals and adapted gains) while the contact is lost, the force measurement is invalid, or the last torque exceeded the arm's limits (anti-windup)."),
+    "controller.safety.stuck_s": ("float>=0", "s", "0 to 10 (rounded to whole control periods)", "A force measurement repeated bit for bit for this long is invalid (a frozen or clipped sensor): the last valid one is used, the outer loop holds its output. 0: only non-finite samples are invalid."),
+    "controller.safety.hold_normal": ("bool", "-", "true / false", "Hold the normal estimate while the force is invalid or the contact lost (below controller.force_threshold_N it is always held)."),
+    "controller.safety.centre_bound_N": ("float>=0", "N", "0 to 1e6", "Bound of the FAC's learned centres, as the force K_d1 u_FAC they would press with (centres within +- this / (K_d1 x flc output scale)). 0: unbounded."),
+    "controller.safety.joint_speed_limit": ("bool", "-", "true / false", "Clip the joint acceleration demand so that no joint passes the arm's speed limit (robots' qd_max) within speed_horizon_s."),
+    "controller.safety.speed_horizon_s": ("float>0", "s", "> 0, at most 10", "Horizon of the joint-speed guard: -qd_max <= qd + qdd x this <= qd_max."),
     # the literature's baselines (docs/baselines.md); each section is read only by its controller
     "controller.impedance_pi.kp": ("float>=0", "m/N", "0 to 1", "impedance-pi (Seraji and Colbaugh 1997, PI scheme): proportional gain k_P of the force loop, x_r1 = x_p1 + k_P e_f + k_I int(e_f) dt."),
     "controller.impedance_pi.ki": ("float>=0", "m/(N s)", "0 to 100", "impedance-pi: integral gain k_I of the force loop."),
@@ -155,6 +168,14 @@ _RANGES = {  # inclusive bounds of every number of a key (scalars, vector compon
     "controller.fac.core_integral_m_per_Ns": (None, 1.0),
     "controller.fac.inverse_model_scales": (1e-9, 1e9),
     "controller.fac.flc_scales": (1e-9, 1e9),
+    "controller.safety.loss_force_N": (None, 1e4),
+    "controller.safety.regain_force_N": (None, 1e4),
+    "controller.safety.debounce_s": (None, 10.0),
+    "controller.safety.approach_speed_m_per_s": (None, 1.0),
+    "controller.safety.approach_limit_m": (None, 1.0),
+    "controller.safety.stuck_s": (None, 10.0),
+    "controller.safety.centre_bound_N": (None, 1e6),
+    "controller.safety.speed_horizon_s": (None, 10.0),
     "controller.impedance_pi.kp": (None, 1.0),
     "controller.impedance_pi.ki": (None, 100.0),
     "controller.seraji.w_p": (None, 1000.0),
@@ -185,7 +206,7 @@ MAX_PLANT_STEPS = 10**10
 """RK4 steps of the plant per run (control periods x ``rk4_substeps``): about 3 h of compute."""
 MAX_LOG_BYTES = 4 * 2**30
 """The in-memory log: control periods x columns x 8 bytes (float64)."""
-LOG_FIXED_COLUMNS = 36
+LOG_FIXED_COLUMNS = 40
 """Logged signals besides the FLC centres (t, q, qd, tau, p, p_d, f, ...): see simulate.SIGNALS."""
 MAX_PENETRATION_M = 0.1
 """The run starts in contact, pressed f_d(0) / k_e(0) into the actual surface: at most this."""
@@ -459,6 +480,11 @@ def _validate(d):
         raise ScenarioError(f"controller.lee_buss.stiffness_min: {_fmt(lb['stiffness_min'])} N/m is "
                             f"above controller.lee_buss.stiffness_max = {_fmt(lb['stiffness_max'])} "
                             "N/m; allowed: at most stiffness_max")
+    sf = d["controller"]["safety"]
+    if sf["loss_force_N"] > sf["regain_force_N"]:
+        raise ScenarioError(f"controller.safety.loss_force_N: {_fmt(sf['loss_force_N'])} N is above "
+                            f"controller.safety.regain_force_N = {_fmt(sf['regain_force_N'])} N; "
+                            "allowed: at most regain_force_N")
     ps = d["controller"]["fac"]["period_s"]
     if ps > 0 and (round(ps * rate) < 1 or abs(round(ps * rate) / rate - ps) > 1e-9 * ps):
         raise ScenarioError(f"controller.fac.period_s: {_fmt(ps)} s is not a whole number of control "

@@ -178,7 +178,8 @@ def build(scenario: Scenario, controller: str | None = None) -> System:
                             float(env["friction_velocity_m_s"]), float(c["force_threshold_N"]),
                             actual.normal.copy(), d.copy())
     ctx = ctl.BuildContext(c, shared_fuzzy_systems(scenario.data), compiled_model(nominal), n, entry.m,
-                           scenario.control_period)
+                           scenario.control_period, nominal.qd_max,
+                           nominal.tau_max if pl["torque_limits"] else None)
     posture = Posture(q0.copy(), float(c["posture_stiffness"]), float(c["posture_damping"]),
                       float(c["dls_damping"]), 1e-9)
     ctrl = ctl.make(name, ctx, frame, planned.normal, env["nominal_stiffness"], posture,

@@ -126,7 +126,7 @@ def estimate_normal_scalar(f0, f1, f2, v0, v1, v2, mu, v_eps, f_min, p0, p1, p2)
 
 
 @nb.njit(inline="always", **JIT)
-def task_frame_step(params, state, f, v):
+def task_frame_step(params, state, f, v, hold=False):
     """Update the task frame from the measured force and the tip velocity.
 
     Parameters
@@ -138,9 +138,13 @@ def task_frame_step(params, state, f, v):
         Force the tip exerts on the surface, base frame, N.
     v : 3-tuple of float
         Tip velocity, base frame, m/s.
+    hold : bool
+        Keep the normal estimate (the force is invalid or the contact lost).
     """
     nrm = state.normal
-    if params.estimated:
+    if params.estimated & hold:
+        n0, n1, n2 = nrm[0], nrm[1], nrm[2]
+    elif params.estimated:
         n0, n1, n2 = estimate_normal_scalar(f[0], f[1], f[2], v[0], v[1], v[2], params.mu,
                                             params.v_eps, params.f_min, nrm[0], nrm[1],
                                             nrm[2])

@@ -11,12 +11,15 @@ One control period (:func:`controller_step`), for any composition:
    along the planned normal by ``f_d (1/k_nominal + 1/Kd1)`` so that the nominal
    surface would give exactly ``f_d``;
 4. the *outer loop* (``outer_loop`` slot, :mod:`.fac`) reshapes the normal
-   reference from the force error;
+   reference from the force error; the guards (:mod:`.safety`, judged before the
+   task frame) freeze its learning, hold it on an invalid sample, or replace its
+   reference by a re-approach while the contact is lost;
 5. the *impedance law* (:mod:`.impedance`, equations 2-6) gives the sliding
    variable ``s`` and the reference acceleration;
 6. the *robust term* (``robust_term`` slot, :mod:`.fsmc`, equations 7-8);
 7. equation (14): ``tau = diag(H) qdd_s + g + J^T R^T (f_e - K_fz)`` with
-   ``qdd_s`` from the kinematic inverse (:func:`joint_acceleration`).
+   ``qdd_s`` from the kinematic inverse (:func:`joint_acceleration`), clipped at the
+   joint speed limits (:func:`.safety.limit_speed`).
 
 Which blocks fill the slots is data: :mod:`.registry` names the compositions.
 """
@@ -34,6 +37,7 @@ from .._jit import JIT
 from .fac import outer_log, outer_loop
 from .fsmc import robust_term
 from .impedance import impedance_step
+from .safety import approach_reference, limit_speed, log_safety, note_torque, supervise
 
 
 class Posture(NamedTuple):
@@ -72,10 +76,13 @@ class ControllerParams(NamedTuple):
         The stiffness the planner assumes, N/m.
     T : float
         Control period, s.
+    safety : Safety
+        The guards (:mod:`.safety`, ``controller.safety``).
     blend : float
         Bumpless start (``controller.bumpless_start``): the force reference starts at the
         measured normal force and joins ``f_d`` linearly over this time
-        (``controller.bumpless_blend_s``), s; 0: ``f_d`` from the start.
+        (``controller.bumpless_blend_s``), s; 0: ``f_d`` from the start. The same blend
+        follows every regained contact.
     """
 
     model: object
@@ -88,6 +95,7 @@ class ControllerParams(NamedTuple):
     planned_normal: np.ndarray
     nominal_stiffness: float
     T: float
+    safety: object
     blend: float = 0.0
 
 
@@ -100,8 +108,9 @@ class ControllerState(NamedTuple):
     scratch, ``inverse`` (InverseWork) the kinematic inverse's scratch, ``tau``
     (n,) N m the last torque, ``f_last`` (3,) N the last finite force measurement,
     ``sensor_faults`` (1,) how many measurements were not finite (see
-    :func:`controller_step`) and ``start`` (3,) the bumpless start's memory (started
-    flag, ``f_n(0) - f_d(0)`` N, time since the start s).
+    :func:`controller_step`), ``start`` (3,) the bumpless start's memory (started
+    flag, ``f_n(0) - f_d(0)`` N, time since the start s) and ``guard`` the guards'
+    :class:`~.safety.SafetyState`.
     """
 
     frame: object
@@ -115,6 +124,7 @@ class ControllerState(NamedTuple):
     f_last: np.ndarray
     sensor_faults: np.ndarray
     start: np.ndarray
+    guard: object
 
 
 # rows of ControllerState.work (task-frame vectors of the current step)
@@ -263,23 +273,31 @@ def controller_step(params, state, q, qd, f, ref):
     ref : Reference
         Path and force references at this instant (:mod:`fuzzy_impedance.trajectory`).
 
-    A force measurement that is not finite (a dropped sample, a fault) is replaced by the
-    last finite one and counted in ``state.sensor_faults``: it never reaches the
-    integrals or the learned centres.
+    A force measurement that is not valid (not finite: a dropped sample; or frozen, see
+    :mod:`.safety`) is replaced by the last valid one; a non-finite one is counted in
+    ``state.sensor_faults``. It never reaches the integrals or the learned centres.
     """
     fl = state.f_last
-    finite = np.isfinite(f[0]) & np.isfinite(f[1]) & np.isfinite(f[2])
-    if finite:
+    sp = params.safety
+    x1 = state.frame.normal
+    fn_meas = x1[0] * f[0] + x1[1] * f[1] + x1[2] * f[2]  # along the last normal
+    valid, frozen, mode, changed = supervise(sp, state.guard, f, fn_meas, ref.f_d)
+    if valid:
         fl[0] = f[0]
         fl[1] = f[1]
         fl[2] = f[2]
-    else:
+    elif not (np.isfinite(f[0]) & np.isfinite(f[1]) & np.isfinite(f[2])):
         state.sensor_faults[0] += 1.0
     f = fl
+    lost = mode != 0.0
+    if changed & (not lost) & (params.blend > 0.0):
+        state.start[0] = 0.0  # contact regained: the force reference blends in again
+        state.start[2] = 0.0
     mw = state.model
     model_terms(params.model, mw, q, qd)
     p, v = mw.p, mw.v
-    task_frame_step(params.frame, state.frame, (f[0], f[1], f[2]), (v[0], v[1], v[2]))
+    task_frame_step(params.frame, state.frame, (f[0], f[1], f[2]), (v[0], v[1], v[2]),
+                    sp.hold_normal & ((not valid) | lost))
     R = state.frame.R
     w = state.work
     # inputs into locals first: the stores to ``w`` below could alias any array, so
@@ -336,7 +354,15 @@ def controller_step(params, state, q, qd, f, ref):
 
     # outer loop (section 3.2): reshapes the normal reference from the force error
     xr0, xdr0, xddr0, held = outer_loop(params.outer, state.outer, params.T, fd, w[_FE, 0],
-                                        w[_X, 0], w[_XR, 0], w[_XDR, 0], w[_XDDR, 0])
+                                        w[_X, 0], w[_XR, 0], w[_XDR, 0], w[_XDDR, 0], frozen,
+                                        valid)
+    transfer = changed & (not held)
+    if lost:
+        # re-approach along the last normal (safety.py): x_c = x + approach offset, held
+        xr0 = w[_X, 0] + approach_reference(sp, state.guard, w[_X, 0])
+        xdr0 = 0.0
+        xddr0 = 0.0
+        held = True
     w[_XR, 0] = xr0
     w[_XDR, 0] = xdr0
     w[_XDDR, 0] = xddr0
@@ -344,7 +370,7 @@ def controller_step(params, state, q, qd, f, ref):
     # inner loop (section 3.1): the impedance law, then the robust term (7)-(8)
     law = state.law
     impedance_step(params.gains, law, params.T, w[_X], w[_XD], w[_XR], w[_XDR], w[_XDDR],
-                   w[_FE], held)
+                   w[_FE], held, transfer)
     m = params.axes.shape[0]
     for i in range(m):
         state.K_fz[i] = robust_term(params.robust, law.s[i], i)
@@ -375,9 +401,11 @@ def controller_step(params, state, q, qd, f, ref):
     fb2 = r02 * ft0 + r12 * ft1 + r22 * ft2
     tau = state.tau
     joint_acceleration(params.posture, mw.J, params.axes, a, q, qd, state.inverse, tau)
+    limit_speed(sp, state.guard, qd, tau)
     J = mw.J
     for j in range(tau.shape[0]):
         tau[j] = mw.h[j] * tau[j] + mw.g[j] + J[0, j] * fb0 + J[1, j] * fb1 + J[2, j] * fb2
+    note_torque(sp, state.guard, tau)
 
 
 @nb.njit(inline="always", **JIT)
@@ -391,4 +419,5 @@ def log_controller(params, state, log, k, cols, b):
         log[k, cols[b + 2] + i] = state.K_fz[i]
     for i in range(3):
         log[k, cols[b + 3] + i] = state.frame.normal[i]
-    outer_log(params.outer, state.outer, log, k, cols, b + 4)
+    log_safety(state.guard, log, k, cols, b + 4)
+    outer_log(params.outer, state.outer, log, k, cols, b + 8)

@@ -27,7 +27,11 @@ error ``e_f = f_d - f_n`` (N). The inner law realises, along ``x1``,
   the surface, ``K(t) = K(t - T) + gamma e_f(t - T) / (x_0 - x)(t - T)``; returned as
   ``x_r = x + (K / Kd) (x_0 - x)`` (then ``Kd (x - x_r) = K (x - x_0)``).
 
-Each step allocates nothing and writes only its own state arrays.
+Each step allocates nothing and writes only its own state arrays. The guards of
+:mod:`.safety`: ``frozen`` stops every integral and adaptation (the error's memory
+still follows, so a rate is right when they resume); ``valid`` false (the force is the
+last valid sample) holds the output of the loops whose output follows the error
+(impedance-pi, seraji-adaptive).
 """
 
 from __future__ import annotations
@@ -86,12 +90,13 @@ class PIState(NamedTuple):
 
 @OUTER_LOOP.register(ImpedancePI)
 @nb.njit(inline="always", **JIT)
-def _pi(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1):
-    e = f_d - f_n
-    state.integral[0] += e * T
-    u = params.kp * e + params.ki * state.integral[0]
-    state.u[0] = u
-    return xr1 + u, xdr1, xddr1, False
+def _pi(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1, frozen, valid):
+    if valid:
+        e = f_d - f_n
+        if not frozen:
+            state.integral[0] += e * T
+        state.u[0] = params.kp * e + params.ki * state.integral[0]
+    return xr1 + state.u[0], xdr1, xddr1, False
 
 
 @OUTER_LOG.register(ImpedancePI)
@@ -149,7 +154,9 @@ class SerajiState(NamedTuple):
 
 @OUTER_LOOP.register(SerajiAdaptive)
 @nb.njit(inline="always", **JIT)
-def _seraji(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1):
+def _seraji(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1, frozen, valid):
+    if not valid:
+        return xr1 + state.out[3], xdr1, xddr1, False
     e = f_d - f_n
     prev, had = _remember(state.mem, e)
     raw = (e - prev) / T if had else 0.0
@@ -157,9 +164,10 @@ def _seraji(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1):
     de = state.de[0]
     q = params.w_p * e + params.w_d * de
     g = state.integrals
-    g[0] += q * T
-    g[1] += q * e * T
-    g[2] += q * de * T
+    if not frozen:
+        g[0] += q * T
+        g[1] += q * e * T
+        g[2] += q * de * T
     d = params.alpha1 * g[0] + params.alpha2 * q
     kp = params.kp0 + params.beta1 * g[1] + params.beta2 * q * e
     kd = params.kd0 + params.gamma1 * g[2] + params.gamma2 * q * de
@@ -212,9 +220,9 @@ class JungState(NamedTuple):
 
 @OUTER_LOOP.register(JungAdaptive)
 @nb.njit(inline="always", **JIT)
-def _jung(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1):
+def _jung(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1, frozen, valid):
     prev, had = _remember(state.mem, f_d - f_n)
-    if had:
+    if had & (not frozen):
         state.phi[0] += params.eta * prev / params.b
     # zero target stiffness: Kd (x - x_r) = -f_d, so the law reads Md e'' + Bd e' = f_d - f_e
     return x1 + f_d / params.kd, xdr1 + state.phi[0], xddr1, True
@@ -260,11 +268,13 @@ class LeeBussState(NamedTuple):
 
 @OUTER_LOOP.register(LeeBuss)
 @nb.njit(inline="always", **JIT)
-def _lee_buss(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1):
+def _lee_buss(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1, frozen, valid):
     x0 = xr1 + params.depth
     dist = x0 - x1
     prev, had = _remember(state.mem, f_d - f_n)
-    if had:
+    if had & frozen:
+        K = state.K[0]
+    elif had:
         K = state.K[0] + params.gamma * prev / max(state.dist_prev[0], LEE_BUSS_MIN_DISTANCE_M)
     else:  # the stiffness that gives f_d at the start against a rigid surface
         K = f_d / max(dist, LEE_BUSS_MIN_DISTANCE_M)

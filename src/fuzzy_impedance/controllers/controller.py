@@ -17,7 +17,7 @@ from ..plant import model_work
 from ..taskframe import SIGNALS as FRAME_SIGNALS, TaskFrameState
 from ..trajectory import Reference
 from .._jit import JIT
-from . import fsmc, impedance, registry
+from . import fsmc, impedance, registry, safety
 from .base import ControllerParams, ControllerState, Posture, controller_step, inverse_work
 
 
@@ -38,6 +38,9 @@ class BuildContext:
         Joints and task position dimensions.
     T : float
         Control period, s.
+    qd_max, tau_max : (n,) array_like or None
+        The arm's joint speed (rad/s) and torque (N m) limits the guards respect
+        (:mod:`.safety`); None: none.
     """
 
     config: dict
@@ -46,6 +49,8 @@ class BuildContext:
     n: int
     m: int
     T: float
+    qd_max: object = None
+    tau_max: object = None
 
     def vector(self, key):
         """The controller key ``key`` as a float array over the task's m directions."""
@@ -251,12 +256,14 @@ def make(name, ctx, frame, planned_normal, nominal_stiffness, posture, axes):
                               np.asarray(axes, dtype=np.int64),
                               np.asarray(planned_normal, float), float(nominal_stiffness),
                               float(ctx.T),
+                              safety.build(ctx),
                               float(c.get("bumpless_blend_s", 0.0)) if bumpless else 0.0)
     state = ControllerState(TaskFrameState(-np.asarray(planned_normal, float), np.eye(3)),
                             outer_state, impedance.initial_state(m), np.zeros(m),
                             model_work(n), np.zeros((7, 3)), inverse_work(n), np.zeros(n),
-                            np.zeros(3), np.zeros(1), np.zeros(3))
-    signals = impedance.signals(m) + fsmc.signals(m) + FRAME_SIGNALS + tuple(outer_signals)
+                            np.zeros(3), np.zeros(1), np.zeros(3), safety.initial_state())
+    signals = (impedance.signals(m) + fsmc.signals(m) + FRAME_SIGNALS + safety.SIGNALS
+               + tuple(outer_signals))
     return Controller(name, params, state, signals)
 
 

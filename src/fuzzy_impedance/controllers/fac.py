@@ -3,14 +3,17 @@
 An outer loop shapes the reference of the normal direction ``x1`` from the
 force error. Contract of the ``outer_loop`` slot::
 
-    outer_loop(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1)
+    outer_loop(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1, frozen, valid)
         -> (xr1, xdr1, xddr1, held)
 
 with the desired and measured normal forces ``f_d``, ``f_n`` (N), the tip's
 normal coordinate ``x1`` (m) and the planner's normal reference (position m,
 velocity m/s, acceleration m/s^2); it returns the reference the impedance law
 tracks and whether it is re-sampled every period (``held``, see
-:func:`~fuzzy_impedance.controllers.impedance.impedance_error_1`).
+:func:`~fuzzy_impedance.controllers.impedance.impedance_error_1`). The guards of
+:mod:`.safety` set ``frozen`` (no learning, no integration: the contact is lost, the
+force invalid or the torque saturated) and ``valid`` (false: ``f_n`` is the last valid
+measurement, not a new one; a loop whose output follows the error holds it).
 
 * :class:`NoOuterLoop` passes the planner's reference through.
 * :class:`FAC` is the paper's FMRLC after Layne and Passino. One step at ``kT``:
@@ -42,7 +45,7 @@ from ..fuzzy import ts2_flat
 from .._jit import JIT
 
 OUTER_LOOP = Slot("outer_loop", ("params", "state", "T", "f_d", "f_n", "x1", "xr1", "xdr1",
-                                 "xddr1"),
+                                 "xddr1", "frozen", "valid"),
                   "the normal reference (xr1 m, xdr1 m/s, xddr1 m/s^2, held) from the force error")
 outer_loop = OUTER_LOOP.fn
 OUTER_LOG = Slot("outer_log", ("params", "state", "log", "k", "cols", "b"),
@@ -63,7 +66,7 @@ class NoOuterState(NamedTuple):
 
 @OUTER_LOOP.register(NoOuterLoop)
 @nb.njit(inline="always", **JIT)
-def _pass_through(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1):
+def _pass_through(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1, frozen, valid):
     return xr1, xdr1, xddr1, False
 
 
@@ -109,6 +112,15 @@ class FAC(NamedTuple):
         Integral action inside that dead zone (``controller.fac.core_integral_m_per_Ns``
         divided by the FLC's output scale, 1/(N s)): there ``p = core_gain e_f T_outer``
         instead of 0, which removes the steady force bias the dead zone leaves; 0: none.
+    centre_bound : float
+        The learned centres stay within +- this (normalised, as the centres;
+        ``controller.safety.centre_bound_N / (K_d1 * flc output scale)``; inf: none).
+    hold_per_N : float
+        ``1 / K_d1`` (m/N): while the force measurement is invalid (``f_n`` is then the
+        last valid one) the output is ``u_FAC = f_n / K_d1``, the push that balances the
+        force the law believes it feels, so the law holds the tip still along the normal
+        (a damper: ``M_d1 xdd + B_d1 xd = K_d1 u_FAC - f_n = 0``) until the sensor is
+        back; the centres do not change.
     """
 
     inv_cores1: np.ndarray
@@ -125,6 +137,8 @@ class FAC(NamedTuple):
     core_e: float = 0.0
     core_de: float = 0.0
     core_gain: float = 0.0
+    centre_bound: float = np.inf
+    hold_per_N: float = 0.0
 
 
 class FACState(NamedTuple):
@@ -173,12 +187,13 @@ def fac_signals(shape):
 
 
 @nb.njit(inline="always", **JIT)
-def fac_step(params, state, T, e_f, f_n):
+def fac_step(params, state, T, e_f, f_n, frozen=False):
     """One FAC step on the force error ``e_f`` (N) every ``params.period`` control
     periods ``T`` (s); returns ``u_FAC`` (m), held in between.
 
-    Updates the centres, the activations and the memory of ``state`` in place.
-    ``f_n`` (N) is the measured force, used only by the bumpless start.
+    Updates the centres (unless ``frozen``; within ``+-params.centre_bound``), the
+    activations and the memory of ``state`` in place. ``f_n`` (N) is the measured
+    force, used only by the bumpless start.
     """
     tick = state.tick[0]
     state.tick[0] = tick + 1.0
@@ -218,9 +233,12 @@ def fac_step(params, state, T, e_f, f_n):
         if params.core_gain != 0.0:
             if (abs(e_f) <= params.core_e) & (abs(de) <= params.core_de):
                 p += params.core_gain * e_f * To
+        if frozen:
+            p = 0.0
+        bound = params.centre_bound
         for i in range(nl):
             if act[i] > 0.0:
-                centres[i] += p
+                centres[i] = min(max(centres[i] + p, -bound), bound)
     u, k1, h1, k2, h2, w00, w01, w10, w11, fill = ts2_flat(
         params.flc_cores1, 0, nl1, params.flc_cores2, 0, nl2, centres, 0, flc[0], flc[1],
         flc[2], params.conj_min, e_f, de)
@@ -240,9 +258,14 @@ def fac_step(params, state, T, e_f, f_n):
 
 @OUTER_LOOP.register(FAC)
 @nb.njit(inline="always", **JIT)
-def _fac(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1):
-    # x_c = x + u_FAC along x1 (12), held over the period
-    u = fac_step(params, state, T, f_d - f_n, f_n)
+def _fac(params, state, T, f_d, f_n, x1, xr1, xdr1, xddr1, frozen, valid):
+    # x_c = x + u_FAC along x1 (12), held over the period; on an invalid sample, the push
+    # that balances the last valid force: the tip holds still along the normal
+    if valid:
+        u = fac_step(params, state, T, f_d - f_n, f_n, frozen)
+    else:
+        u = f_n * params.hold_per_N
+        state.u_fac[0] = u
     return x1 + u, 0.0, 0.0, True
 
 
@@ -264,10 +287,11 @@ def _zero_core(cores, scale):
 
 
 def fac_params(inverse_model, flc, second_input="difference", period=1, u0_per_N=0.0,
-               core_integral=0.0):
+               core_integral=0.0, centre_bound=np.inf, hold_per_N=0.0):
     """:class:`FAC` and its initial centres (nl1, nl2) from the two fuzzy systems
     (``period``: control periods per outer step; ``u0_per_N``: see :class:`FAC`;
-    ``core_integral``: the dead zone's integral action, m/(N s))."""
+    ``core_integral``: the dead zone's integral action, m/(N s); ``centre_bound``: the
+    centres' bound, normalised; ``hold_per_N``: ``1 / K_d1``, m/N)."""
     i, fl = inverse_model.compiled(), flc.compiled()
     if len(i.cores) != 2 or len(fl.cores) != 2:
         raise ValueError("inverse_model and flc need two inputs")
@@ -283,7 +307,8 @@ def fac_params(inverse_model, flc, second_input="difference", period=1, u0_per_N
                  bool(fl.conj_min), SECOND_INPUTS.index(second_input), int(period),
                  float(u0_per_N), _zero_core(i.cores[0], i.input_scales[0]),
                  _zero_core(i.cores[1], i.input_scales[1]),
-                 float(core_integral) / float(fl.output_scale))
+                 float(core_integral) / float(fl.output_scale), float(centre_bound),
+                 float(hold_per_N))
     return params, np.array(fl.centres, dtype=float)
 
 
@@ -316,8 +341,11 @@ def build_fac(ctx):
     """The FAC of the scenario's ``controller.fac`` section and fuzzy systems."""
     c = ctx.config
     flc_out = ctx.fuzzy["flc"].compiled().output_scale
-    u0 = 1.0 / (ctx.vector("Kd")[0] * flc_out) if c["bumpless_start"] else 0.0
+    per_N = 1.0 / (ctx.vector("Kd")[0] * flc_out)  # centre units per newton of K_d1 u_FAC
+    u0 = per_N if c["bumpless_start"] else 0.0
+    bound = c["safety"]["centre_bound_N"] * per_N if c["safety"]["centre_bound_N"] > 0 else np.inf
     params, centres0 = fac_params(ctx.fuzzy["inverse_model"], ctx.fuzzy["flc"],
                                   c["fac"]["second_input"], outer_period(c["fac"]["period_s"], ctx.T),
-                                  u0, c["fac"]["core_integral_m_per_Ns"])
+                                  u0, c["fac"]["core_integral_m_per_Ns"], bound,
+                                  1.0 / ctx.vector("Kd")[0])
     return params, fac_state(centres0), fac_signals(centres0.shape)

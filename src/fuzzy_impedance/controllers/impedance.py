@@ -113,7 +113,7 @@ def impedance_error_1(Md, Bd, Kd, x, de, x_r, xdd_r, f_e, int_f, int_e, int_de, 
 
 
 @nb.njit(inline="always", **JIT)
-def impedance_step(gains, state, T, x, xd, xr, xdr, xddr, fe, held_first):
+def impedance_step(gains, state, T, x, xd, xr, xdr, xddr, fe, held_first, transfer=False):
     """Integrate and evaluate the law in every task direction.
 
     Parameters
@@ -131,6 +131,10 @@ def impedance_step(gains, state, T, x, xd, xr, xdr, xddr, fe, held_first):
         Force the tip exerts on the environment, task frame, N.
     held_first : bool
         The reference of ``x1`` is re-sampled every period (an outer loop drives it).
+    transfer : bool
+        The reference of ``x1`` changed its kind this period (a guard of
+        :mod:`.safety` took it over or gave it back): ``int(e)`` of ``x1`` is
+        re-initialised so that ``s`` of ``x1`` is continuous (bumpless transfer).
     """
     first = state.started[0] == 0.0
     rate = held_first & gains.rate_velocity
@@ -155,6 +159,9 @@ def impedance_step(gains, state, T, x, xd, xr, xdr, xddr, fe, held_first):
             # integrals run from a virtual rest state consistent with the measured one)
             state.int_e[i] -= s * gains.Md[i] / gains.Kd[i]
             s = 0.0
+        elif transfer & (i == 0):
+            state.int_e[i] -= (s - state.s[i]) * gains.Md[i] / gains.Kd[i]
+            s = state.s[i]
         state.e[i] = e
         state.s[i] = s
         state.xdd_s[i] = xdd_s
