@@ -114,7 +114,8 @@ def test_substeps_converge():
 
 
 @pytest.mark.parametrize("overrides, reason", [
-    (["controller.Kd=[1e7,1e7,1e7]", "plant.torque_limits=false"], "joint speed"),
+    (["controller.Kd=[1e7,1e7,1e7]", "plant.torque_limits=false",
+      "controller.safety.joint_speed_limit=false"], "joint speed"),
     (["control_rate_hz=1"], "joint speed"),
 ])
 def test_a_run_that_blows_up_is_diverged_with_its_reason(overrides, reason):

@@ -52,19 +52,46 @@ def test_streamed_rows_are_the_in_memory_log(short, monkeypatch):
 
 
 def _values(x):
-    """A metric as numbers (``final_centres`` is a mapping C11 .. C33)."""
-    return list(x.values()) if isinstance(x, dict) else x
+    """A metric as numbers (``final_centres`` is a mapping C11 .. C33; None: NaN)."""
+    return list(x.values()) if isinstance(x, dict) else (np.nan if x is None else x)
 
 
-def test_summary_of_chunks_matches_one_pass(short):
-    res = sim.simulate(short)
+# two holes in the surface, the second one still open at the end: episodes across chunks
+HOLES = ('faults=[{kind="surface_hole", start_s=0.3, end_s=0.42}, '
+         '{kind="surface_hole", start_s=0.9, end_s=2.0}]')
+
+
+@pytest.mark.parametrize("faults", [None, HOLES])
+@pytest.mark.parametrize("chunk", [123, 40, 1000])
+def test_summary_of_chunks_matches_one_pass(short, faults, chunk):
+    sc = short if faults is None else scenario.load(None, ["duration_s=1.0", faults])
+    res = sim.simulate(sc)
     whole = metrics.Summary.of(res)
     parts = metrics.Summary(res.signals, res.system)
-    for lo in range(0, res.log.shape[0], 123):
-        parts.update(res.log[lo:lo + 123])
+    for lo in range(0, res.log.shape[0], chunk):
+        parts.update(res.log[lo:lo + chunk])
     T = short.control_period
     for k, v in whole.values(T).items():
         np.testing.assert_allclose(_values(parts.values(T)[k]), _values(v), rtol=1e-12, err_msg=k)
+
+
+def test_recovery_metrics_of_two_holes(short):
+    """The metrics of the episodes against the log itself: the first hole (0.30-0.42 s) is
+    left and regained, the second (from 0.9 s) is open at the end of the 1 s run."""
+    res = sim.simulate(scenario.load(None, ["duration_s=1.0", HOLES]))
+    m = metrics.compute(res)
+    t, fn = res["t"].ravel(), res["f_n"].ravel()
+    out = fn <= 0.0
+    assert m["contact_losses"] >= 1 and not m["recovered"]
+    back = np.flatnonzero(out[:-1] & ~out[1:]) + 1  # returns to contact
+    assert back.size >= 1 and t[back[0]] >= 0.42
+    first = np.flatnonzero(out)[0]
+    assert m["time_to_recover_s"] >= t[back[0]] - t[first] - 1e-9
+    w = (t >= t[back[-1]]) & (t < t[back[-1]] + metrics.RECONTACT_WINDOW_S)
+    assert m["peak_recontact_force_N"] >= fn[w].max() - 1e-12
+    ef = (res["f_d"].ravel() - fn)[back[-1]:]
+    np.testing.assert_allclose(m["force_rms_after_recovery_N"], np.sqrt(np.mean(ef ** 2)),
+                               rtol=1e-12)
 
 
 def test_summary_stops_at_the_first_nonfinite_row(short):
