@@ -68,6 +68,8 @@ def test_inactive_faults_change_no_signal_bit_for_bit(clean):
             {"kind": "velocity_from_encoders", "cutoff_hz": 0.0, "start_s": 5.0},
             {"kind": "delay", "periods": 3, "start_s": 5.0},
             {"kind": "torque_pulse", "joint": 2, "amplitude_Nm": 5.0, "start_s": 5.0},
+            {"kind": "jitter", "std_s": 1e-4, "start_s": 5.0},
+            {"kind": "payload", "mass_kg": 2.0, "start_s": 5.0},
             {"kind": "torque_scale", "factor": 1.0})
     assert isinstance(r.system.disturbance, faults.FaultSet)
     for s in clean.signals:
@@ -76,6 +78,7 @@ def test_inactive_faults_change_no_signal_bit_for_bit(clean):
     np.testing.assert_array_equal(r["q_meas"], r["q"])
     np.testing.assert_array_equal(r["qd_meas"], r["qd"])
     assert not r["tau_fault"].any() and (r["faults_active"] == 1.0).all()  # the scale only
+    assert not r["t_jitter"].any()
 
 
 def test_a_fault_set_without_its_signals_is_refused():
@@ -352,6 +355,18 @@ def test_seeded_faults_reproducible_byte_for_byte():
     ('[{kind="surface_wave", amplitude_m=0.001}]', "faults[1].wavelength_m", "missing"),
     ('[{kind="surface_wav", amplitude_m=0.001, wavelength_m=0.02}]', "faults[1].kind",
      "did you mean surface_wave?"),
+    ('[{kind="jitter", std_s=-0.0001}]', "faults[1].std_s", "-0.0001"),
+    ('[{kind="jitter", std_s=2}]', "faults[1].std_s", "got 2; allowed: a number from 0 to 1"),
+    ('[{kind="jitter"}]', "faults[1].std_s", "missing"),
+    ('[{kind="jitter", std=0.0001}]', "faults[1].std", "std_s"),
+    ('[{kind="jiter", std_s=0.0001}]', "faults[1].kind", "did you mean jitter?"),
+    ('[{kind="payload", mass_kg=-1}]', "faults[1].mass_kg", "-1"),
+    ('[{kind="payload", mass_kg=101}]', "faults[1].mass_kg", "101"),
+    ('[{kind="payload", mass_kg="2 kg"}]', "faults[1].mass_kg", "'2 kg'"),
+    ('[{kind="payload"}]', "faults[1].mass_kg", "missing"),
+    ('[{kind="payload", mass=2}]', "faults[1].mass", "mass_kg"),
+    ('[{kind="payload", mass_kg=1}, {kind="payload", mass_kg=1, start_s=2}]', "faults[2].kind",
+     "a second payload"),
 ])
 def test_bad_tables_one_line_naming_the_key(value, key, needle):
     with pytest.raises(ScenarioError) as err:

@@ -10,6 +10,12 @@ Two hooks, dispatched on the disturbance's parameter type (see
     derived velocity and delay do).
 ``disturb_torque(params, state, t, tau)``
     After the actuator: may change the torque (n,) N m applied to the plant.
+``disturb_clock(params, state, k, T)``
+    Optional (:func:`register_clock`; a block without one keeps the clock ideal):
+    ``(d_k, d_k+1)``, the offsets (s) of the sampling instants of periods k and k + 1
+    from ``k T`` and ``(k + 1) T`` (the faults' ``jitter``). The plant is sampled at
+    ``k T + d_k`` and integrated up to ``(k + 1) T + d_k+1``; the controller's clock
+    stays ``k T``. Called once per control period, in order, before the sample.
 ``disturb_log(params, state, log, k, cols, b)``
     Optional (:func:`register_log`; a block without one logs nothing): write the
     block's signals into row ``k`` of ``log``; ``cols[b + i]`` is the first column of
@@ -42,12 +48,39 @@ disturb_torque = DISTURB_TORQUE.fn
 SIGNALS = ()
 
 _LOG_STEPS = {}
+_CLOCK_STEPS = {}
 
 
 def register_log(params_class, step):
     """``step(params, state, log, k, cols, b)`` writes the signals of ``params_class``'s
     block (compiled); blocks without one log nothing."""
     _LOG_STEPS[params_class] = step
+
+
+def register_clock(params_class, step):
+    """``step(params, state, k, T) -> (d_k, d_k+1)`` gives the sampling instants' offsets
+    of ``params_class``'s block (compiled); blocks without one keep the ideal clock."""
+    _CLOCK_STEPS[params_class] = step
+
+
+def disturb_clock(params, state, k, T):
+    """The sampling instants' offsets ``(d_k, d_k+1)`` s (compiled code only)."""
+    raise TypeError("disturb_clock: compiled code only")
+
+
+def _ideal_clock(params, state, k, T):
+    return 0.0, 0.0
+
+
+@overload(disturb_clock, jit_options=dict(JIT, cache=False))
+def _disturb_clock(params, state, k, T):
+    step = _CLOCK_STEPS.get(getattr(params, "instance_class", None))
+    if step is None:  # NoDisturbance, or a block without a clock
+        return _ideal_clock
+    env = {"_step": step}
+    exec("def _impl(params, state, k, T):\n"
+         "    return _step(params, state, k, T)\n", env)
+    return env["_impl"]
 
 
 def disturb_log(params, state, log, k, cols, b):

@@ -63,20 +63,24 @@ from ._jit import JIT, JIT_ALLOC
 ORDER = ("force_bias", "force_drift", "force_noise", "force_saturation", "force_filter",
          "force_spikes", "force_stuck", "force_dropout", "encoder_noise",
          "encoder_quantization", "velocity_from_encoders", "delay", "torque_scale",
-         "torque_pulse", "surface_step", "surface_hole", "stiffness_jump", "surface_wave")
+         "torque_pulse", "surface_step", "surface_hole", "stiffness_jump", "surface_wave",
+         "jitter", "payload")
 """Every kind, in the order of application (the signal chain); a kind's code is its index.
 The measurement kinds come first (the encoder faults, then the velocity derived from the
 faulted angles, then the delay of the whole faulted measurement), then the torque kinds,
-then the surface kinds (the compiled hooks rely on it). The surface kinds act on the
-true surface (:class:`~fuzzy_impedance.environment.FaultyContact`, built by
-:func:`surface_faults`), not in this block: their rows here only count in
-``faults_active``."""
+then the surface kinds, then the sampling clock's jitter and the payload (the compiled
+hooks rely on it). The surface kinds act on the true surface
+(:class:`~fuzzy_impedance.environment.FaultyContact`, built by :func:`surface_faults`),
+the payload on the true arm (:func:`payload`: the simulator switches to a plant with the
+extra tip mass), not in this block: their rows here only count in ``faults_active``. The
+jitter's offsets come from this block's ``disturb_clock`` hook."""
 (FORCE_BIAS, FORCE_DRIFT, FORCE_NOISE, FORCE_SATURATION, FORCE_FILTER, FORCE_SPIKES,
  FORCE_STUCK, FORCE_DROPOUT, ENCODER_NOISE, ENCODER_QUANTIZATION, VELOCITY_FROM_ENCODERS,
  DELAY, TORQUE_SCALE, TORQUE_PULSE, SURFACE_STEP, SURFACE_HOLE, STIFFNESS_JUMP,
- SURFACE_WAVE) = range(len(ORDER))
+ SURFACE_WAVE, JITTER, PAYLOAD) = range(len(ORDER))
 assert DELAY == TORQUE_SCALE - 1 and TORQUE_PULSE == TORQUE_SCALE + 1
-assert SURFACE_STEP == TORQUE_PULSE + 1 and SURFACE_WAVE == len(ORDER) - 1
+assert SURFACE_STEP == TORQUE_PULSE + 1 and SURFACE_WAVE == JITTER - 1
+assert JITTER == PAYLOAD - 1 and PAYLOAD == len(ORDER) - 1
 SURFACE_KINDS = ("surface_step", "surface_hole", "stiffness_jump", "surface_wave")
 MAX_SURFACE_M = 0.05
 """The largest surface step (either way) and wave amplitude, m."""
@@ -87,6 +91,10 @@ MAX_TIME = 1e6
 MAX_FAULTS = 100
 MAX_DELAY = 100
 """The largest ``periods`` of a ``delay`` (control periods: 0.1 s at 1 kHz)."""
+JITTER_CLIP = 0.45
+"""A sampling instant moves by at most this many control periods either way (the sum of
+the jitters' offsets is clipped), so the instants stay ordered."""
+MAX_PAYLOAD_KG = 100.0
 
 # kind -> {parameter: (check, (low, high), unit, allowed)}: check is one of "num",
 # "num>=0", "num>0", "vec3", "joint" (1 to n), "factor" (a number or n of them),
@@ -129,6 +137,11 @@ KINDS = {
                                      "a number from 0 to 0.05 (m, the height's amplitude)"),
                      "wavelength_m": ("num>0", (1e-4, 1e3), "m",
                                       "a number from 1e-4 to 1000 (m, along the path)")},
+    "jitter": {"std_s": ("num>=0", (0.0, 1.0), "s",
+                         "a number from 0 to 1 (s, standard deviation of each sampling "
+                         "instant; the offset is clipped to +-0.45 control periods)")},
+    "payload": {"mass_kg": ("num>=0", (0.0, MAX_PAYLOAD_KG), "kg",
+                            "a number from 0 to 100 (kg, a point mass picked up at the tip)")},
 }
 assert set(KINDS) == set(ORDER)
 COMMON = {
@@ -138,7 +151,8 @@ COMMON = {
     "seed": "an integer from 0 to 2^63 - 1 (default: from plant.seed and the fault's place)",
 }
 FAMILY = {k: ("surface" if k in SURFACE_KINDS else k.split("_")[0]) for k in KINDS}
-# force, encoder, velocity, delay, torque, surface
+FAMILY.update(jitter="timing", payload="load")
+# force, encoder, velocity, delay, torque, surface, timing, load
 
 # ---------------------------------------------------------------------------------------
 # validation: plain Python, one-line errors like every scenario key
@@ -213,6 +227,9 @@ def validate(faults, n, model="the arm"):
             if key not in tab:
                 raise ScenarioError(f"{where}.{key}: missing (a parameter of {kind}); allowed: {allowed}")
             norm[key] = _param(f"{where}.{key}", check, rng, allowed, tab[key], n, model)
+        if kind == "payload" and any(f["kind"] == "payload" for f in out):
+            raise ScenarioError(f"{where}.kind: got 'payload', a second payload; allowed: at "
+                                "most one payload per run (one mass_kg: the total mass)")
         out.append(norm)
     return out
 
@@ -270,6 +287,8 @@ def signals(faults, n):
         out.append(Signal("qd_meas", "rad/s", n))
     if "torque" in fams:
         out.append(Signal("tau_fault", "N m", n))
+    if "timing" in fams:
+        out.append(Signal("t_jitter", "s", 1))
     return tuple(out)
 
 
@@ -284,6 +303,7 @@ STARTED, HELD, PREV, SPARE, HAS_SPARE = 0, 1, 4, 7, 8
 MEM = 9
 VQ = 1
 COUNT, SLOT = HELD, HELD + 1  # the first delay row: samples recorded, the next row of buf
+NEXT, CUR = HELD, HELD + 1  # the first jitter row: the next instant's offset, this one's
 # entries of FaultState.out (then q_meas, qd_meas, tau_fault, n entries each)
 F_MEAS, F_DROPPED, ACTIVE, Q_MEAS = 0, 3, 4, 5
 
@@ -301,10 +321,12 @@ class FaultSet(NamedTuple):
     delay's ``periods``); ``COEF`` the filter's pole ``exp(-2 pi cutoff T)`` (force or
     velocity) or the spikes' probability per period ``1 - exp(-rate T)``; for a
     velocity ``V0`` the control period T s; ``JOINT`` the pulse's joint (0-based);
-    ``FACTOR + i`` the torque scale of joint i.
+    ``FACTOR + i`` the torque scale of joint i; a jitter's ``AMOUNT`` is its ``std_s``,
+    ``V0`` the clip ``0.45 T`` s; a payload's ``AMOUNT`` its ``mass_kg``.
     ``log_dropped``, ``log_q``, ``log_qd``, ``log_tau``: which optional signals are
     logged. ``delay_row``: the first ``delay`` row, or -1 without one (its state
-    holds the ring buffer's count).
+    holds the ring buffer's count). ``jitter_row``: the first ``jitter`` row, or -1
+    without one (its state holds the offsets; ``t_jitter`` is logged).
 
     Two arrays rather than one per parameter: each is passed to the compiled hooks
     as some seven machine words, and at 1 kHz per-array argument passing was most
@@ -318,12 +340,13 @@ class FaultSet(NamedTuple):
     log_qd: bool
     log_tau: bool
     delay_row: int
+    jitter_row: int = -1
 
     @property
     def n_signals(self):
         """How many signals the block writes (the system's ``disturbance_signals``)."""
         return (2 + int(self.log_dropped) + int(self.log_q) + int(self.log_qd)
-                + int(self.log_tau))
+                + int(self.log_tau) + int(self.jitter_row >= 0))
 
 
 class FaultState(NamedTuple):
@@ -334,7 +357,9 @@ class FaultState(NamedTuple):
     a ``velocity_from_encoders`` row: from ``VQ`` on the last angles it was given
     (n), its filter's output (n) and last input (n); the first ``delay`` row:
     ``COUNT`` the samples recorded in ``buf``, ``SLOT`` the row of ``buf`` the next
-    one goes to. ``out`` (5 + 3 n,): what the
+    one goes to; the first ``jitter`` row: ``NEXT`` the offset of the next sampling
+    instant (drawn a period ahead: the plant is integrated up to it), ``CUR`` this
+    one's, s (logged as ``t_jitter``). ``out`` (5 + 3 n,): what the
     controller saw, logged -- ``F_MEAS..+2`` the force, N (a dropped sample: the
     last finite one), ``F_DROPPED`` 1 if this period's sample was dropped,
     ``ACTIVE`` the faults active, then ``q_meas`` (n,) rad, ``qd_meas`` (n,) rad/s
@@ -405,12 +430,8 @@ def build(faults, n, T, plant_seed):
         f = faults[i]
         k = f["kind"]
         kind[r] = ORDER.index(k)
-        start = f.get("start_s", 0.0)
-        p[r, T0] = start
-        # the window in whole control instants: k T with start_s <= k T < end_s
-        p[r, ON] = (math.ceil(start / T - 1e-9) - 0.5) * T
-        if "end_s" in f:
-            p[r, OFF] = (math.ceil(f["end_s"] / T - 1e-9) - 0.5) * T
+        p[r, T0] = f.get("start_s", 0.0)
+        p[r, ON], p[r, OFF] = window(f, T)
         if k == "force_bias":
             p[r, V0:V2 + 1] = f["bias_N"]
         elif k == "force_drift":
@@ -439,16 +460,49 @@ def build(faults, n, T, plant_seed):
             p[r, AMOUNT] = f["amplitude_Nm"]
         elif k == "torque_scale":
             p[r, FACTOR:] = f["factor"]
+        elif k == "jitter":
+            p[r, AMOUNT] = f["std_s"]
+            p[r, V0] = JITTER_CLIP * T
+        elif k == "payload":
+            p[r, AMOUNT] = f["mass_kg"]
         rng[r] = np.uint64(seed_of(f, i, plant_seed))
     sigs = signals(faults, n)
     names = {s.name for s in sigs}
     delays = [r for r in range(F) if kind[r] == DELAY]
+    jitters = [r for r in range(F) if kind[r] == JITTER]
     params = FaultSet(kind, p, "f_dropped" in names, "q_meas" in names, "qd_meas" in names,
-                      "tau_fault" in names, delays[0] if delays else -1)
+                      "tau_fault" in names, delays[0] if delays else -1,
+                      jitters[0] if jitters else -1)
     depth = 1 + sum(int(p[r, AMOUNT]) for r in delays)  # two delays active at once add up
     state = FaultState(rng, np.zeros((F, max(MEM, VQ + 3 * n))), np.zeros(Q_MEAS + 3 * n),
                        np.zeros((depth, 3 + 2 * n)))
     return params, state, sigs
+
+
+def window(fault, T):
+    """The window ``(on, off)`` s of a valid fault in whole control instants: the instants
+    ``k T`` with ``start_s <= k T < end_s`` are those with ``on <= k T < off``, half a
+    period before the first and after the last (``off`` inf without ``end_s``)."""
+    on = (math.ceil(fault.get("start_s", 0.0) / T - 1e-9) - 0.5) * T
+    off = np.inf
+    if "end_s" in fault:
+        off = (math.ceil(fault["end_s"] / T - 1e-9) - 0.5) * T
+    return on, off
+
+
+def payload(faults, T):
+    """The ``payload`` of a valid ``faults`` list as ``(mass_kg, on, off)`` (its window in
+    control instants, :func:`window`), or None without one.
+
+    The simulator runs the true arm with ``mass_kg`` more tip mass
+    (:class:`~fuzzy_impedance.robot.RobotModel`'s ``tip_mass``, lumped into the last link)
+    from the first control instant ``k T >= on`` until ``k T >= off``; the controller's
+    nominal model does not know it.
+    """
+    for f in faults:
+        if f["kind"] == "payload":
+            return (float(f["mass_kg"]), *window(f, T))
+    return None
 
 
 def surface_faults(faults, direction, normal):
@@ -712,11 +766,43 @@ def _log(params, state, log, k, cols, b):
         c = cols[s]
         for i in range(n):
             log[k, c + i] = out[Q_MEAS + 2 * n + i]
+        s += 1
+    if params.jitter_row >= 0:
+        log[k, cols[s]] = state.mem[params.jitter_row, CUR]
+
+
+@nb.njit(inline="always", **JIT)
+def _clock(params, state, k, T):
+    """``(d_k, d_k+1)``: the offsets (s) of the sampling instants k and k + 1 from
+    ``k T`` and ``(k + 1) T``. Called once per control period, in order: ``d_k+1`` is
+    drawn here (the sum of the jitters active at ``(k + 1) T``, each ``std_s`` times a
+    normal number of its own generator, clipped to +-0.45 T), ``d_k`` is the one drawn
+    the period before (0 for k = 0: the run starts at its first sample)."""
+    jr = params.jitter_row
+    if jr < 0:  # no jitter
+        return 0.0, 0.0
+    P = params.p
+    mem = state.mem
+    dk = mem[jr, NEXT]
+    tn = (k + 1) * T
+    dn = 0.0
+    for j in range(jr, params.kind.shape[0]):
+        if params.kind[j] != JITTER:
+            continue
+        if (tn < P[j, ON]) | (tn >= P[j, OFF]):
+            continue
+        dn += P[j, AMOUNT] * _normal(state.rng, mem, j)
+    lim = P[jr, V0]
+    dn = min(max(dn, -lim), lim)
+    mem[jr, NEXT] = dn
+    mem[jr, CUR] = dk
+    return dk, dn
 
 
 disturbance.DISTURB_MEASUREMENT.register(FaultSet)(_measure)
 disturbance.DISTURB_TORQUE.register(FaultSet)(_torque)
 disturbance.register_log(FaultSet, _log)
+disturbance.register_clock(FaultSet, _clock)
 
 
 # ---------------------------------------------------------------------------------------
@@ -745,6 +831,20 @@ def measure(params, state, t, q, qd, f):
     meas = Measurement(np.array(q, float), np.array(qd, float), np.array(f, float))
     _measure_py(params, state, float(t), meas)
     return meas.q, meas.qd, meas.f
+
+
+@nb.njit(**JIT_ALLOC)
+def _offsets_py(params, state, T, out):
+    for k in range(out.shape[0]):
+        out[k] = _clock(params, state, k, T)[0]
+
+
+def offsets(params, state, T, n_periods):
+    """The sampling instants' offsets ``d_k`` (s) of the periods ``k = 0 .. n_periods - 1``
+    (the jitter's, the period ``T`` s), as the loop draws them; advances ``state``."""
+    out = np.zeros(int(n_periods))
+    _offsets_py(params, state, float(T), out)
+    return out
 
 
 def torque(params, state, t, tau):

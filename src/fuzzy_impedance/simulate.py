@@ -2,6 +2,10 @@
 
 Every control period ``T``, in this order (:func:`run_kernel`):
 
+0. the disturbance block gives the offsets of this period's and the next period's
+   sampling instants from ``k T`` (the faults' ``jitter``; 0 by default), and the
+   plant is the true arm, or the arm with the payload in the payload's window
+   (the faults' ``payload``; :attr:`System.payload_plant`);
 1. the plant is sampled (:mod:`~fuzzy_impedance.plant`: tip position and
    velocity, the contact force of :mod:`~fuzzy_impedance.environment`);
 2. the sensors measure it (:mod:`~fuzzy_impedance.sensors`), the disturbance
@@ -12,7 +16,8 @@ Every control period ``T``, in this order (:func:`run_kernel`):
    disturbance block may change it, and it is held over the period;
 6. the row of the log is written from the blocks' signal declarations;
 7. the plant is integrated over the period by ``rk4_substeps`` classical RK4
-   steps (the first slope reuses the sample).
+   steps (the first slope reuses the sample), from this sampling instant to the next
+   (``T`` long without jitter).
 
 Nothing runs in the interpreter per step. The log has one row per control
 period, sampled at the start of the period, before the torque is applied. The
@@ -36,7 +41,7 @@ from . import plant as pb
 from .actuator import actuate, signals as actuator_signals
 from .blocks import Signal, fresh
 from .controllers.base import controller_step, log_controller
-from .disturbance import disturb_log, disturb_measurement, disturb_torque
+from .disturbance import disturb_clock, disturb_log, disturb_measurement, disturb_torque
 from .environment import stiffness
 from .result import Result
 from .scenario import Scenario
@@ -49,7 +54,7 @@ TIME_SIGNALS = (Signal("t", "s", 1),)
 
 LOG_ORDER = ("t", "q", "q_meas", "qd", "qd_meas", "tau", "tau_fault", "p", "p_d", "f_contact",
              "f_meas", "f_dropped", "f_n", "f_d", "s", "K_fz", "u_fac", "p_learn", "e_task",
-             "normal", "saturated", "centres", "faults_active")
+             "normal", "saturated", "centres", "faults_active", "t_jitter")
 """Column order of the log; signals of blocks not listed here follow, in block order."""
 
 class Watch(NamedTuple):
@@ -88,9 +93,9 @@ def _log_plant(state, out, log, k, cols, b):
 
 
 @nb.njit(**JIT)
-def run_kernel(arm, contact, sensors, disturbance, dstate, path, force, actuator, cparams,
-               cstate, T, substeps, pstate, out, meas, refbuf, tau, log, cols, bases, watch,
-               every, row0, k0, k1):
+def run_kernel(arm, arm_payload, payload_window, contact, sensors, disturbance, dstate, path,
+               force, actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau,
+               log, cols, bases, watch, every, row0, k0, k1):
     """Run the control periods ``k0 <= k < k1``, writing the periods ``k`` that are
     multiples of ``every`` (``output.log_every``) as rows ``k // every - row0`` of ``log``
     (``row0`` is 0 for the whole log, the chunk's first row for a chunk buffer).
@@ -100,6 +105,14 @@ def run_kernel(arm, contact, sensors, disturbance, dstate, path, force, actuator
     column of every declared signal, ``bases`` the index in ``cols`` of each block's
     first signal (time, plant, actuator, references, controller, disturbance).
 
+    The plant is ``arm_payload`` (the same type as ``arm``) at the periods with
+    ``on <= k T < off``, ``(on, off) = payload_window``, else ``arm`` (no payload: the
+    same arm twice and ``(inf, inf)``): the range is cut there and each piece run by
+    :func:`_periods` on its plant (no test per period). The period's sampling instant
+    is ``k T + d_k`` and the plant is integrated up to the next one
+    (``disturb_clock``: ``d = 0`` without jitter); the controller, the references and
+    the log's ``t`` keep ``k T``.
+
     Returns
     -------
     (k_end, code) : (int, int)
@@ -107,12 +120,39 @@ def run_kernel(arm, contact, sensors, disturbance, dstate, path, force, actuator
         :data:`REASONS`: the torque or the state became non-finite, a joint ran away,
         the tip went through the surface; the row of that period is logged).
     """
+    on, off = payload_window
+    # the payload's periods k_on <= k < k_off within [k0, k1): k T >= on <=> k >= ceil(on / T)
+    # (on and off are half a period off the instants)
+    k_on = int(min(max(np.ceil(on / T), k0), k1))
+    k_off = int(min(max(np.ceil(off / T), k_on), k1))
+    k, code = _periods(arm, contact, sensors, disturbance, dstate, path, force, actuator,
+                       cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log, cols,
+                       bases, watch, every, row0, k0, k_on)
+    if (code == 0) & (k_on < k_off):
+        k, code = _periods(arm_payload, contact, sensors, disturbance, dstate, path, force,
+                           actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf,
+                           tau, log, cols, bases, watch, every, row0, k_on, k_off)
+    if (code == 0) & (k_off < k1):
+        k, code = _periods(arm, contact, sensors, disturbance, dstate, path, force, actuator,
+                           cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log,
+                           cols, bases, watch, every, row0, k_off, k1)
+    return k, code
+
+
+@nb.njit(**JIT)
+def _periods(arm, contact, sensors, disturbance, dstate, path, force, actuator, cparams,
+             cstate, T, substeps, pstate, out, meas, refbuf, tau, log, cols, bases, watch,
+             every, row0, k0, k1):
+    """The periods ``k0 <= k < k1`` on the plant ``arm`` (:func:`run_kernel`, whose
+    arguments these are and which returns what this returns)."""
     h = T / substeps
     bt, bp, ba, br, bc, bd = bases[0], bases[1], bases[2], bases[3], bases[4], bases[5]
     n = tau.shape[0]
     for k in range(k0, k1):
         t = k * T
-        pb.plant_sample(arm, contact, stiffness(contact, t), pstate, out)
+        dk, dn = disturb_clock(disturbance, dstate, k, T)
+        tk = t + dk  # the true sampling instant
+        pb.plant_sample(arm, contact, stiffness(contact, tk), pstate, out)
         sense(sensors, pstate, out, meas)
         disturb_measurement(disturbance, dstate, t, meas)
         ref = reference(path, force, t, refbuf[0], refbuf[1], refbuf[2])
@@ -131,7 +171,10 @@ def run_kernel(arm, contact, sensors, disturbance, dstate, path, force, actuator
             log[r, cols[br + 1]] = ref.f_d
             log_controller(cparams, cstate, log, r, cols, bc)
             disturb_log(disturbance, dstate, log, r, cols, bd)
-        pb.plant_advance(arm, contact, t, h, substeps, pstate, tau, out)
+        hk = h
+        if dn != dk:  # the torque is held from this sampling instant to the next
+            hk = (T + (dn - dk)) / substeps
+        pb.plant_advance(arm, contact, tk, hk, substeps, pstate, tau, out)
         code = 0
         for i in range(n):
             if not (np.isfinite(tau[i]) and np.isfinite(pstate.q[i])
@@ -241,7 +284,8 @@ def simulate(scenario: Scenario | System, *, controller: str | None = None,
         summary = Summary(signals, system, every)
     n = system.q0.shape[0]
     pstate = pb.PlantState(system.q0.copy(), system.qd0.copy())
-    head = (system.compiled_plant, system.environment.params(), system.sensors,
+    head = (system.compiled_plant, *payload_args(system), system.environment.params(),
+            system.sensors,
             system.disturbance, fresh(system.disturbance_state), system.path, system.force,
             system.actuator, ctrl.params, ctrl.state, sc.control_period, sc["rk4_substeps"],
             pstate, pb.plant_output(), measurement(n), np.zeros((3, 3)), np.zeros(n), log,
@@ -336,6 +380,19 @@ class _Deferred:
 
 PREVIEW_ROWS = 20000
 """Most rows a streamed run keeps in memory (for its figures)."""
+
+
+def payload_args(system):
+    """``(arm_payload, payload_window)`` of :func:`run_kernel` for ``system``: its
+    ``payload_plant`` and window, or (no payload) its plant again and ``(inf, inf)``."""
+    pp = system.payload_plant
+    if pp is None:
+        return system.compiled_plant, (np.inf, np.inf)
+    if type(pp) is not type(system.compiled_plant):
+        raise ValueError(f"system.payload_plant is a {type(pp).__name__}, the plant a "
+                         f"{type(system.compiled_plant).__name__}; give both the same "
+                         "representation (plant.compiled_plant(..., general=...))")
+    return pp, tuple(float(x) for x in system.payload_window)
 
 
 def divergence_watch(system):

@@ -54,6 +54,15 @@ class System:
         What the disturbance block logs (none without faults).
     q0, qd0 : (n,) float64
         Initial joint state.
+    payload : RobotModel or None
+        The true arm with the scenario's ``payload`` fault (its ``mass_kg`` added to the
+        tip mass), or None without one.
+    payload_plant : tuple or None
+        Its compiled parameters (the same representation as ``compiled_plant``).
+    payload_window : (float, float)
+        ``(on, off)`` s: the simulator runs ``payload_plant`` at the control instants
+        ``on <= k T < off`` (:func:`fuzzy_impedance.faults.window`); ``(inf, inf)``
+        without a payload.
     """
 
     scenario: Scenario
@@ -72,6 +81,9 @@ class System:
     disturbance_state: tuple = NoDisturbanceState()
     disturbance_signals: tuple = ()
     compiled_plant: tuple = field(default=None, repr=False)
+    payload: rb.RobotModel | None = field(default=None, repr=False)
+    payload_plant: tuple | None = field(default=None, repr=False)
+    payload_window: tuple = (np.inf, np.inf)
 
     def __post_init__(self):
         if self.compiled_plant is None:
@@ -185,6 +197,7 @@ def build(scenario: Scenario, controller: str | None = None) -> System:
                     np.array(entry.task_axes))
     actuator = Actuator(np.asarray(plant.tau_max, float).copy(), bool(pl["torque_limits"]))
     extra = {}
+    cplant = compiled_plant(plant)
     if scenario.data["faults"]:  # else NoDisturbance: the loop without faults, unchanged
         from . import faults
 
@@ -194,5 +207,15 @@ def build(scenario: Scenario, controller: str | None = None) -> System:
         sf = faults.surface_faults(scenario.data["faults"], d, actual.normal)
         if sf is not None:  # else the Contact of before: its compiled code unchanged
             environment = dataclasses.replace(environment, surface_faults=sf)
+        pay = faults.payload(scenario.data["faults"], scenario.control_period)
+        if pay is not None:
+            mass, on, off = pay
+            heavy = dataclasses.replace(plant, tip_mass=plant.tip_mass + mass,
+                                        name=f"{plant.name} + {mass:g} kg payload")
+            cheavy = compiled_plant(heavy)
+            if type(cheavy) is not type(cplant):  # a fast path the mass breaks (planar2)
+                cplant, cheavy = compiled_plant(plant, general=True), compiled_plant(
+                    heavy, general=True)
+            extra.update(payload=heavy, payload_plant=cheavy, payload_window=(on, off))
     return System(scenario, plant, nominal, planned, environment, path, force, ctrl, actuator,
-                  q0, np.zeros(n), compiled_plant=compiled_plant(plant), **extra)
+                  q0, np.zeros(n), compiled_plant=cplant, **extra)
