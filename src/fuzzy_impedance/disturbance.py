@@ -11,7 +11,8 @@ Two hooks, dispatched on the disturbance's parameter type (see
 ``disturb_torque(params, state, t, tau)``
     After the actuator: may change the torque (n,) N m applied to the plant.
 ``disturb_clock(params, state, k, T)``
-    Optional (:func:`register_clock`; a block without one keeps the clock ideal):
+    Optional (:func:`register_clock`; a block without one keeps the clock ideal; the
+    simulator passes the block as its own clock only then, :func:`clock`):
     ``(d_k, d_k+1)``, the offsets (s) of the sampling instants of periods k and k + 1
     from ``k T`` and ``(k + 1) T`` (the faults' ``jitter``). The plant is sampled at
     ``k T + d_k`` and integrated up to ``(k + 1) T + d_k+1``; the controller's clock
@@ -61,6 +62,16 @@ def register_clock(params_class, step):
     """``step(params, state, k, T) -> (d_k, d_k+1)`` gives the sampling instants' offsets
     of ``params_class``'s block (compiled); blocks without one keep the ideal clock."""
     _CLOCK_STEPS[params_class] = step
+
+
+def clock(params):
+    """What the simulator passes as the clock of ``params``'s block: ``params`` itself if
+    its class has a clock (:func:`register_clock`) and it says it uses one (its
+    ``has_clock``, if it has that attribute), else :class:`NoDisturbance`, whose
+    offsets are the constant 0 (the loop is then compiled as without a clock)."""
+    if type(params) in _CLOCK_STEPS and getattr(params, "has_clock", True):
+        return params
+    return NoDisturbance()
 
 
 def disturb_clock(params, state, k, T):

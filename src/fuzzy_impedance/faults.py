@@ -343,6 +343,12 @@ class FaultSet(NamedTuple):
     jitter_row: int = -1
 
     @property
+    def has_clock(self):
+        """Whether a jitter moves the sampling instants (the simulator then passes the
+        block as its clock, :func:`fuzzy_impedance.disturbance.clock`)."""
+        return self.jitter_row >= 0
+
+    @property
     def n_signals(self):
         """How many signals the block writes (the system's ``disturbance_signals``)."""
         return (2 + int(self.log_dropped) + int(self.log_q) + int(self.log_qd)

@@ -41,7 +41,7 @@ from . import plant as pb
 from .actuator import actuate, signals as actuator_signals
 from .blocks import Signal, fresh
 from .controllers.base import controller_step, log_controller
-from .disturbance import disturb_clock, disturb_log, disturb_measurement, disturb_torque
+from .disturbance import clock, disturb_clock, disturb_log, disturb_measurement, disturb_torque
 from .environment import stiffness
 from .result import Result
 from .scenario import Scenario
@@ -93,9 +93,9 @@ def _log_plant(state, out, log, k, cols, b):
 
 
 @nb.njit(**JIT)
-def run_kernel(arm, arm_payload, payload_window, contact, sensors, disturbance, dstate, path,
-               force, actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau,
-               log, cols, bases, watch, every, row0, k0, k1):
+def run_kernel(arm, arm_payload, payload_window, dclock, contact, sensors, disturbance, dstate,
+               path, force, actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf,
+               tau, log, cols, bases, watch, every, row0, k0, k1):
     """Run the control periods ``k0 <= k < k1``, writing the periods ``k`` that are
     multiples of ``every`` (``output.log_every``) as rows ``k // every - row0`` of ``log``
     (``row0`` is 0 for the whole log, the chunk's first row for a chunk buffer).
@@ -110,8 +110,9 @@ def run_kernel(arm, arm_payload, payload_window, contact, sensors, disturbance, 
     same arm twice and ``(inf, inf)``): the range is cut there and each piece run by
     :func:`_periods` on its plant (no test per period). The period's sampling instant
     is ``k T + d_k`` and the plant is integrated up to the next one
-    (``disturb_clock``: ``d = 0`` without jitter); the controller, the references and
-    the log's ``t`` keep ``k T``.
+    (``disturb_clock(dclock, dstate, ...)``: ``dclock`` is the disturbance if it moves
+    the instants, a jitter, else NoDisturbance and ``d = 0``, constant); the
+    controller, the references and the log's ``t`` keep ``k T``.
 
     Returns
     -------
@@ -125,23 +126,23 @@ def run_kernel(arm, arm_payload, payload_window, contact, sensors, disturbance, 
     # (on and off are half a period off the instants)
     k_on = int(min(max(np.ceil(on / T), k0), k1))
     k_off = int(min(max(np.ceil(off / T), k_on), k1))
-    k, code = _periods(arm, contact, sensors, disturbance, dstate, path, force, actuator,
-                       cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log, cols,
+    k, code = _periods(arm, dclock, contact, sensors, disturbance, dstate, path, force,
+                       actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log, cols,
                        bases, watch, every, row0, k0, k_on)
     if (code == 0) & (k_on < k_off):
-        k, code = _periods(arm_payload, contact, sensors, disturbance, dstate, path, force,
-                           actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf,
+        k, code = _periods(arm_payload, dclock, contact, sensors, disturbance, dstate, path,
+                           force, actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf,
                            tau, log, cols, bases, watch, every, row0, k_on, k_off)
     if (code == 0) & (k_off < k1):
-        k, code = _periods(arm, contact, sensors, disturbance, dstate, path, force, actuator,
-                           cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log,
+        k, code = _periods(arm, dclock, contact, sensors, disturbance, dstate, path, force,
+                           actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log,
                            cols, bases, watch, every, row0, k_off, k1)
     return k, code
 
 
 @nb.njit(**JIT)
-def _periods(arm, contact, sensors, disturbance, dstate, path, force, actuator, cparams,
-             cstate, T, substeps, pstate, out, meas, refbuf, tau, log, cols, bases, watch,
+def _periods(arm, dclock, contact, sensors, disturbance, dstate, path, force, actuator,
+             cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log, cols, bases, watch,
              every, row0, k0, k1):
     """The periods ``k0 <= k < k1`` on the plant ``arm`` (:func:`run_kernel`, whose
     arguments these are and which returns what this returns)."""
@@ -150,7 +151,7 @@ def _periods(arm, contact, sensors, disturbance, dstate, path, force, actuator, 
     n = tau.shape[0]
     for k in range(k0, k1):
         t = k * T
-        dk, dn = disturb_clock(disturbance, dstate, k, T)
+        dk, dn = disturb_clock(dclock, dstate, k, T)
         tk = t + dk  # the true sampling instant
         pb.plant_sample(arm, contact, stiffness(contact, tk), pstate, out)
         sense(sensors, pstate, out, meas)
@@ -284,8 +285,8 @@ def simulate(scenario: Scenario | System, *, controller: str | None = None,
         summary = Summary(signals, system, every)
     n = system.q0.shape[0]
     pstate = pb.PlantState(system.q0.copy(), system.qd0.copy())
-    head = (system.compiled_plant, *payload_args(system), system.environment.params(),
-            system.sensors,
+    head = (system.compiled_plant, *payload_args(system), clock(system.disturbance),
+            system.environment.params(), system.sensors,
             system.disturbance, fresh(system.disturbance_state), system.path, system.force,
             system.actuator, ctrl.params, ctrl.state, sc.control_period, sc["rk4_substeps"],
             pstate, pb.plant_output(), measurement(n), np.zeros((3, 3)), np.zeros(n), log,
