@@ -86,7 +86,8 @@ def test_jitter_in_the_loop_logs_the_offsets_it_draws(clean):
     other = run(dict(table, seed=12), duration=2.0)
     assert not np.array_equal(other["t_jitter"], r["t_jitter"])
     # the controller's clock and references stay k T
-    assert np.array_equal(r["t"][:1000], clean["t"]) and np.array_equal(r["p_d"][:1000], clean["p_d"])
+    assert np.array_equal(r["t"][:1000], clean["t"])
+    assert np.array_equal(r["p_d"][:1000], clean["p_d"])
 
 
 def test_zero_jitter_is_the_fault_free_run_bit_for_bit(clean):

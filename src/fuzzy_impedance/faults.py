@@ -1,5 +1,6 @@
-"""Sensor, encoder, timing, actuator and surface faults: the scenario's ``faults`` list as
-one disturbance block (and, for the surface kinds, a faulty contact environment).
+"""Sensor, encoder, timing, actuator, surface and payload faults: the scenario's ``faults``
+list as one disturbance block (and, for the surface kinds, a faulty contact environment;
+for the payload, a second true plant).
 
 A scenario's ``faults`` key is a list of tables (``[[faults]]`` in a file), each with a
 ``kind``, an optional window ``start_s`` / ``end_s`` (default: the whole run), an
@@ -15,12 +16,16 @@ optional ``seed`` and the kind's parameters (:data:`KINDS`; ``docs/faults.md``).
   build time from the delays' ``periods``: no allocation in the loop), and what the
   controller saw (logged);
 * the signals it logs (``f_meas``, ``faults_active``, and ``f_dropped``, ``q_meas``,
-  ``qd_meas``, ``tau_fault`` when a fault of that family is present).
+  ``qd_meas``, ``tau_fault``, ``t_jitter`` when a fault of that family is present).
 
 The block fills the disturbance slot (:mod:`fuzzy_impedance.disturbance`): its
 ``disturb_measurement`` hook applies the force, encoder, velocity and delay faults
 after the sensors, ``disturb_torque`` the torque faults after the actuator, ``disturb_log``
-writes its signals. The surface kinds (``surface_step``, ``surface_hole``,
+writes its signals, ``disturb_clock`` gives the ``jitter``'s offsets of the sampling
+instants (:func:`offsets` from Python; the loop uses it only with a jitter,
+:attr:`FaultSet.has_clock`). The ``payload`` changes the true arm instead
+(:func:`payload`: the simulator runs a second plant with the mass at the tip in its
+window). The surface kinds (``surface_step``, ``surface_hole``,
 ``stiffness_jump``, ``surface_wave``) change the true surface instead:
 :func:`surface_faults` gives the environment its
 :class:`~fuzzy_impedance.environment.SurfaceFaults` (the plant then evaluates a

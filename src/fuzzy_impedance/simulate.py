@@ -127,23 +127,23 @@ def run_kernel(arm, arm_payload, payload_window, dclock, contact, sensors, distu
     k_on = int(min(max(np.ceil(on / T), k0), k1))
     k_off = int(min(max(np.ceil(off / T), k_on), k1))
     k, code = _periods(arm, dclock, contact, sensors, disturbance, dstate, path, force,
-                       actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log, cols,
-                       bases, watch, every, row0, k0, k_on)
+                       actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau,
+                       log, cols, bases, watch, every, row0, k0, k_on)
     if (code == 0) & (k_on < k_off):
         k, code = _periods(arm_payload, dclock, contact, sensors, disturbance, dstate, path,
-                           force, actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf,
-                           tau, log, cols, bases, watch, every, row0, k_on, k_off)
+                           force, actuator, cparams, cstate, T, substeps, pstate, out, meas,
+                           refbuf, tau, log, cols, bases, watch, every, row0, k_on, k_off)
     if (code == 0) & (k_off < k1):
         k, code = _periods(arm, dclock, contact, sensors, disturbance, dstate, path, force,
-                           actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log,
-                           cols, bases, watch, every, row0, k_off, k1)
+                           actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf,
+                           tau, log, cols, bases, watch, every, row0, k_off, k1)
     return k, code
 
 
 @nb.njit(**JIT)
 def _periods(arm, dclock, contact, sensors, disturbance, dstate, path, force, actuator,
-             cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log, cols, bases, watch,
-             every, row0, k0, k1):
+             cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log, cols, bases,
+             watch, every, row0, k0, k1):
     """The periods ``k0 <= k < k1`` on the plant ``arm`` (:func:`run_kernel`, whose
     arguments these are and which returns what this returns)."""
     h = T / substeps
