@@ -84,7 +84,8 @@ def test_the_guards_bound_the_impact_after_a_hole():
 def test_learning_freezes_the_period_after_a_saturated_torque():
     """Anti-windup: the learning of period k is frozen exactly when the torque of period
     k - 1 was beyond the limits (the controller's own torque, before the clipping)."""
-    r = simulate(paper_literal(scenario.load(None, ["duration_s=3.5"])))  # saturates from 3 s
+    sc = paper_literal(scenario.load(None, ["duration_s=3.5"]))  # saturates from 3 s
+    r = simulate(sc.with_overrides(controller__safety__freeze_learning=True))
     sat, frozen = r["saturated"].ravel(), r["learning_frozen"].ravel()
     other = (r["contact_mode"].ravel() != 0.0) | (r["force_valid"].ravel() == 0.0)
     assert sat.sum() > 10

@@ -76,6 +76,10 @@ FAULTS = {
                      "200 ms": [{"kind": "surface_hole", **_WIN}]},
     "stiffness_jump": {"x3, 0.2 s": [{"kind": "stiffness_jump", "factor": 3.0, **_WIN}],
                        "x0.3, 0.2 s": [{"kind": "stiffness_jump", "factor": 0.3, **_WIN}]},
+    "jitter": {"0.1 T": [{"kind": "jitter", "std_s": 1e-4}],
+               "0.3 T": [{"kind": "jitter", "std_s": 3e-4}]},
+    "payload": {"1 kg at 5 s": [{"kind": "payload", "mass_kg": 1.0, "start_s": 5.0}],
+                "2 kg at 5 s": [{"kind": "payload", "mass_kg": 2.0, "start_s": 5.0}]},
     "surface_wave": {"0.5 mm / 20 mm": [{"kind": "surface_wave", "amplitude_m": 0.0005,
                                          "wavelength_m": 0.02}],
                      "2 mm / 10 mm": [{"kind": "surface_wave", "amplitude_m": 0.002,
@@ -86,12 +90,13 @@ FAULTS = {
 
 def family(kind):
     """The figure a kind belongs to: ``force``, ``encoder``, ``torque`` or ``surface``
-    (delays and derived velocities go with the encoders: they are the measurement's
-    timing; stiffness jumps with the surface)."""
+    (delays, jitter and derived velocities go with the encoders: they are the
+    measurement's timing; a payload with the torques: the load the actuators carry;
+    stiffness jumps with the surface)."""
     head = kind.split("_")[0]
     if head in ("force", "torque", "surface"):
         return head
-    return "surface" if head == "stiffness" else "encoder"
+    return {"stiffness": "surface", "payload": "torque"}.get(head, "encoder")
 
 
 def cases(kinds=None):
