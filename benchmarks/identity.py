@@ -6,9 +6,11 @@
     python benchmarks/identity.py --check       # against identity_reference.json
 
 ``identity_reference.json`` was taken with the code before the block redesign
-(commit 4c59e09) and regenerated once since, for the paper's five controllers, when
-issue 11 made the bumpless start and the dead zone's integral action the defaults
-(docs/paper-notes.md); ``tests/test_reference.py`` checks it.
+(commit 4c59e09) and regenerated since: once when issue 11 made the bumpless start the
+default (docs/paper-notes.md), once when issue 10 added the guards (their four signals,
+and the samples below; every value the reference had was unchanged: checked to 1e-9
+against the old reference's metrics and bit for bit against the commit before on one
+host); ``tests/test_reference.py`` checks it.
 
 For every registered controller: the SHA-256 of every logged signal (its
 columns, every step, bit for bit), every 250th row of it (``samples``) and the

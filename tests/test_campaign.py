@@ -14,7 +14,7 @@ from fuzzy_impedance import campaign, scenario
 def _row(**kw):
     r = {"status": "completed", "contact_lost_s": 0.0, "force_rms_error_N": 1.0,
          "force_rms_after_recovery_N": 1.0, "torque_saturated_s": 0.0, "speed_limited_s": 0.0,
-         "recovered": True, "time_to_recover_s": 0.0}
+         "recovered": True, "time_to_recover_s": 0.0, "contact_breaks": 0}
     r.update(kw)
     return r
 
@@ -23,7 +23,8 @@ def _row(**kw):
     (_row(), "survived"),
     (_row(force_rms_after_recovery_N=2.9, force_rms_error_N=5.0), "survived"),
     (_row(force_rms_after_recovery_N=3.1), "degraded"),
-    (_row(contact_lost_s=0.4, time_to_recover_s=0.4), "survived"),  # regained within 0.5 s
+    (_row(contact_lost_s=0.4, time_to_recover_s=0.4, contact_breaks=1), "survived"),  # regained
+    (_row(contact_lost_s=0.1, time_to_recover_s=0.05, contact_breaks=3), "degraded"),  # bouncing
     (_row(torque_saturated_s=0.002), "degraded"),
     (_row(speed_limited_s=0.002), "degraded"),
     (_row(contact_lost_s=0.6, time_to_recover_s=0.6), "contact lost"),

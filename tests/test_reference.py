@@ -215,9 +215,11 @@ def test_compiled_loop_matches_pure_python_reference(controller):
 
 
 def test_default_scenario_identical_to_the_pre_redesign_fingerprint():
-    """Every signal of every controller on the default scenario, bit for bit, and the
-    metrics, equal the recorded fingerprint (benchmarks/identity.py: taken before the block
-    redesign, regenerated once when issue 11 changed the defaults)."""
+    """Every signal of every controller on the default scenario and the metrics equal the
+    recorded fingerprint (benchmarks/identity.py: taken before the block redesign,
+    regenerated when issue 11 changed the defaults and when issue 10 added the guards'
+    signals and the samples): bit for bit on the recording host, to 1e-9 relative on
+    another (the C library's last bits)."""
     import sys
     from pathlib import Path
 

@@ -83,6 +83,7 @@ def test_recovery_metrics_of_two_holes(short):
     t, fn = res["t"].ravel(), res["f_n"].ravel()
     out = fn <= 0.0
     assert m["contact_losses"] >= 1 and not m["recovered"]
+    assert m["contact_breaks"] == int(np.count_nonzero(~out[:-1] & out[1:]))
     back = np.flatnonzero(out[:-1] & ~out[1:]) + 1  # returns to contact
     assert back.size >= 1 and t[back[0]] >= 0.42
     first = np.flatnonzero(out)[0]

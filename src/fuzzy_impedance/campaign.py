@@ -11,8 +11,10 @@ controller's fault-free run and given a status by these rules, in order:
   lasted longer than :data:`CONTACT_LOST_S` (``time_to_recover_s``);
 * ``degraded``: the force RMS error after the last return to contact
   (``force_rms_after_recovery_N``; the whole run's when contact was never lost) above
-  :data:`DEGRADED_RATIO` times the fault-free run's force RMS, or a torque saturated or a
-  joint speed limited longer than in the fault-free run;
+  :data:`DEGRADED_RATIO` times the fault-free run's force RMS, or the contact broken more
+  than once (``contact_breaks``: a bouncing contact, whose error after its last return
+  says little), or a torque saturated or a joint speed limited longer than in the
+  fault-free run;
 * ``survived``: otherwise (the issue's criterion: finite, contact regained within
   0.5 s, force RMS after recovery at most 3x; the FAC's centres are within their bounds by
   construction, ``controller.safety.centre_bound_N``).
@@ -129,7 +131,8 @@ def status(row, clean):
     if not row["recovered"] or row["time_to_recover_s"] > CONTACT_LOST_S:
         return "contact lost"
     ratio = row["force_rms_after_recovery_N"] / clean["force_rms_error_N"]
-    if (not ratio <= DEGRADED_RATIO or row["torque_saturated_s"] > clean["torque_saturated_s"]
+    if (not ratio <= DEGRADED_RATIO or row["contact_breaks"] > 1
+            or row["torque_saturated_s"] > clean["torque_saturated_s"]
             or row["speed_limited_s"] > clean["speed_limited_s"]):
         return "degraded"
     return "survived"
@@ -165,6 +168,7 @@ def table(sp, runs):
                                                    / c["force_rms_error_N"]),
                      "contact_lost_s": float(r["contact_lost_s"]),
                      "contact_losses": int(r["contact_losses"]),
+                     "contact_breaks": int(r["contact_breaks"]),
                      "time_to_recover_s": float(r["time_to_recover_s"]),
                      "peak_recontact_force_N": _number(r.get("peak_recontact_force_N")),
                      "torque_saturated_s": float(r["torque_saturated_s"]),
@@ -181,7 +185,7 @@ def markdown(rows, controllers):
     cells = {}
     for r in rows:
         cells[(r["fault"], r["severity"], r["controller"])] = (
-            f"{short[r['status']]} {r['force_rms_ratio']:.2f}x")
+            f"{short[r['status']]} {r['after_recovery_ratio']:.2f}x")
     cases_ = list(dict.fromkeys((r["fault"], r["severity"]) for r in rows))
     out = ["| fault | severity | " + " | ".join(f"`{c}`" for c in controllers) + " |",
            "|---|---|" + "---|" * len(controllers)]
@@ -189,8 +193,10 @@ def markdown(rows, controllers):
         out.append(f"| `{kind}` | {label} | "
                    + " | ".join(cells.get((kind, label, c), "-") for c in controllers) + " |")
     counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
-    out += ["", "Each cell: the status and the force RMS error relative to the same controller's "
-            "fault-free run. " + ", ".join(f"{v} {k}" for k, v in counts.items()) + ".",
+    out += ["", "Each cell: the status and the force RMS error after the last return to contact "
+            "(the whole run's when contact was never lost) relative to the same controller's "
+            "fault-free run (`faults.csv` has the whole run's ratio too). "
+            + ", ".join(f"{v} {k}" for k, v in counts.items()) + ".",
             "", RULES]
     return "\n".join(out) + "\n"
 
@@ -198,8 +204,8 @@ def markdown(rows, controllers):
 RULES = (f"Status rules, in order: **diverged** (the simulation stopped: non-finite or runaway); "
          f"**contact lost** (the run ends out of contact, or one loss of contact lasted more than "
          f"{CONTACT_LOST_S:g} s); **degraded** (force RMS after the last return to contact above "
-         f"{DEGRADED_RATIO:g}x the fault-free run's, or saturated or speed-limited longer than "
-         "it); **survived** otherwise.")
+         f"{DEGRADED_RATIO:g}x the fault-free run's, or the contact broken more than once, or "
+         "saturated or speed-limited longer than it); **survived** otherwise.")
 
 
 def figures(rows, controllers, folder):
@@ -223,7 +229,7 @@ def figures(rows, controllers, folder):
         fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(cases_) + 2), 4.0))
         width = 0.8 / len(controllers)
         for j, c in enumerate(controllers):
-            v = [next((r["force_rms_ratio"] for r in sel if (r["fault"], r["severity"]) == k
+            v = [next((r["after_recovery_ratio"] for r in sel if (r["fault"], r["severity"]) == k
                        and r["controller"] == c), np.nan) for k in cases_]
             ax.bar(np.arange(len(cases_)) + (j - (len(controllers) - 1) / 2) * width, v, width,
                    label=c)
@@ -231,7 +237,7 @@ def figures(rows, controllers, folder):
         ax.set_yscale("log")
         ax.set_xticks(range(len(cases_)), [f"{k}\n{lab}" for k, lab in cases_], fontsize=7,
                       rotation=30, ha="right")
-        ax.set_ylabel("force RMS / fault-free")
+        ax.set_ylabel("force RMS after recovery / fault-free")
         ax.set_title(f"{fam} faults", fontsize=10)
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=7, ncol=3)

@@ -133,6 +133,7 @@ class Summary:
         self.out_rows = 0          # rows of the current episode out of contact (0: in contact)
         self.longest_out = 0       # rows of the longest episode
         self.returns = 0           # episodes ended by a return to contact
+        self.breaks = 0            # episodes begun
         self.peak_recontact = -np.inf
         self.window_left = 0       # rows of the re-contact window still to come
         row_s = system.scenario.control_period * self.every
@@ -208,6 +209,7 @@ class Summary:
         prev = np.concatenate([[self.out_rows > 0], out[:-1]])
         back = np.flatnonzero(prev & ~out)
         went = np.flatnonzero(~prev & out)
+        self.breaks += int(went.size)
         for b in back:
             began = went[went < b]
             length = b - began[-1] if began.size else self.out_rows + b
@@ -257,6 +259,7 @@ class Summary:
             "torque_saturated_s": float(self.saturated * (T * self.every)),
             "speed_limited_s": float(self.speed_limited * row_s),
             "contact_losses": int(self.losses_detected),
+            "contact_breaks": int(self.breaks),
             "time_to_recover_s": float(self.longest_out * row_s),
             "recovered": self.touched and self.out_rows == 0,
             "peak_recontact_force_N": float(self.peak_recontact) if self.returns else None,
@@ -377,6 +380,7 @@ def compute(result):
         "torque_saturated_s": v["torque_saturated_s"],
         "speed_limited_s": v["speed_limited_s"],
         "contact_losses": v["contact_losses"],
+        "contact_breaks": v["contact_breaks"],
         "time_to_recover_s": v["time_to_recover_s"],
         "recovered": v["recovered"],
         "peak_recontact_force_N": v["peak_recontact_force_N"],
