@@ -549,9 +549,9 @@ def test_fsmc_fac_survives_a_5_mm_surface_step_away_and_back(fault_free):
     the reference's ramp from 10 to 20 N): finite, contact regained within 0.5 s after the surface
     returns, force RMS error after it at most 3x the fault-free run's (over the whole
     run, and over the same stretch of the fault-free run). Measured (docs/faults.md):
-    contact lost 5.000-5.132 s (the FAC presses the tip down to the moved surface), in
-    contact when the surface returns (a 77 N impact), RMS 4.07 N after 5.2 s against
-    1.47 N (whole run) and 1.65 N (same stretch) fault-free."""
+    with the guards the loss is detected at 5.009 s and the tip re-approaches at 20 mm/s;
+    the surface returns onto it at 5.2 s (a 51.8 N impact, 77.5 N without the guards), RMS
+    2.95 N after 5.2 s (4.07 N without) against 1.47 N (whole run) fault-free."""
     a, b = 5.0, 5.2
     r, m = _survives({"kind": "surface_step", "depth_m": 0.005, "start_s": a, "end_s": b})
     c = simulate(scenario.default())
@@ -568,3 +568,5 @@ def test_fsmc_fac_survives_a_5_mm_surface_step_away_and_back(fault_free):
     rms = math.sqrt(np.mean(e ** 2))
     assert rms <= 3 * fault_free["force_rms_error_N"]
     assert rms <= 3 * math.sqrt(np.mean(ec ** 2))
+    assert m["contact_losses"] == 1 and m["time_to_recover_s"] <= 0.5 and m["recovered"]
+    assert m["peak_recontact_force_N"] < 60.0  # bounded by the re-approach (77.5 N without)
