@@ -107,8 +107,8 @@ def run_kernel(arm, arm_payload, payload_window, dclock, contact, sensors, distu
 
     The plant is ``arm_payload`` (the same type as ``arm``) at the periods with
     ``on <= k T < off``, ``(on, off) = payload_window``, else ``arm`` (no payload: the
-    same arm twice and ``(inf, inf)``): the range is cut there and each piece run by
-    :func:`_periods` on its plant (no test per period). The period's sampling instant
+    same arm twice and ``(inf, inf)``): the range is cut there and each piece run on its
+    plant (no test per period). The period's sampling instant
     is ``k T + d_k`` and the plant is integrated up to the next one
     (``disturb_clock(dclock, dstate, ...)``: ``dclock`` is the disturbance if it moves
     the instants, a jitter, else NoDisturbance and ``d = 0``, constant); the
@@ -126,71 +126,57 @@ def run_kernel(arm, arm_payload, payload_window, dclock, contact, sensors, distu
     # (on and off are half a period off the instants)
     k_on = int(min(max(np.ceil(on / T), k0), k1))
     k_off = int(min(max(np.ceil(off / T), k_on), k1))
-    k, code = _periods(arm, dclock, contact, sensors, disturbance, dstate, path, force,
-                       actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau,
-                       log, cols, bases, watch, every, row0, k0, k_on)
-    if (code == 0) & (k_on < k_off):
-        k, code = _periods(arm_payload, dclock, contact, sensors, disturbance, dstate, path,
-                           force, actuator, cparams, cstate, T, substeps, pstate, out, meas,
-                           refbuf, tau, log, cols, bases, watch, every, row0, k_on, k_off)
-    if (code == 0) & (k_off < k1):
-        k, code = _periods(arm, dclock, contact, sensors, disturbance, dstate, path, force,
-                           actuator, cparams, cstate, T, substeps, pstate, out, meas, refbuf,
-                           tau, log, cols, bases, watch, every, row0, k_off, k1)
-    return k, code
-
-
-@nb.njit(**JIT)
-def _periods(arm, dclock, contact, sensors, disturbance, dstate, path, force, actuator,
-             cparams, cstate, T, substeps, pstate, out, meas, refbuf, tau, log, cols, bases,
-             watch, every, row0, k0, k1):
-    """The periods ``k0 <= k < k1`` on the plant ``arm`` (:func:`run_kernel`, whose
-    arguments these are and which returns what this returns)."""
+    # three pieces (before, in and after the window), each on its plant: one copy of the
+    # period's code, and no test per period
     h = T / substeps
     bt, bp, ba, br, bc, bd = bases[0], bases[1], bases[2], bases[3], bases[4], bases[5]
     n = tau.shape[0]
-    for k in range(k0, k1):
-        t = k * T
-        dk, dn = disturb_clock(dclock, dstate, k, T)
-        tk = t + dk  # the true sampling instant
-        pb.plant_sample(arm, contact, stiffness(contact, tk), pstate, out)
-        sense(sensors, pstate, out, meas)
-        disturb_measurement(disturbance, dstate, t, meas)
-        ref = reference(path, force, t, refbuf[0], refbuf[1], refbuf[2])
-        controller_step(cparams, cstate, meas.q, meas.qd, meas.f, ref)
-        sat = actuate(actuator, cstate.tau, tau)
-        disturb_torque(disturbance, dstate, t, tau)
-        if k % every == 0:
-            r = k // every - row0
-            log[r, cols[bt]] = t
-            _log_plant(pstate, out, log, r, cols, bp)
+    for piece in range(3):
+        a = k0 if piece == 0 else (k_on if piece == 1 else k_off)
+        b = k_on if piece == 0 else (k_off if piece == 1 else k1)
+        plant = arm_payload if piece == 1 else arm
+        for k in range(a, b):
+            t = k * T
+            dk, dn = disturb_clock(dclock, dstate, k, T)
+            tk = t + dk  # the true sampling instant
+            pb.plant_sample(plant, contact, stiffness(contact, tk), pstate, out)
+            sense(sensors, pstate, out, meas)
+            disturb_measurement(disturbance, dstate, t, meas)
+            ref = reference(path, force, t, refbuf[0], refbuf[1], refbuf[2])
+            controller_step(cparams, cstate, meas.q, meas.qd, meas.f, ref)
+            sat = actuate(actuator, cstate.tau, tau)
+            disturb_torque(disturbance, dstate, t, tau)
+            if k % every == 0:
+                r = k // every - row0
+                log[r, cols[bt]] = t
+                _log_plant(pstate, out, log, r, cols, bp)
+                for i in range(n):
+                    log[r, cols[ba] + i] = tau[i]
+                log[r, cols[ba + 1]] = sat
+                for i in range(3):
+                    log[r, cols[br] + i] = ref.p[i]
+                log[r, cols[br + 1]] = ref.f_d
+                log_controller(cparams, cstate, log, r, cols, bc)
+                disturb_log(disturbance, dstate, log, r, cols, bd)
+            hk = h
+            if dn != dk:  # the torque is held from this sampling instant to the next
+                hk = (T + (dn - dk)) / substeps
+            pb.plant_advance(plant, contact, tk, hk, substeps, pstate, tau, out)
+            code = 0
             for i in range(n):
-                log[r, cols[ba] + i] = tau[i]
-            log[r, cols[ba + 1]] = sat
-            for i in range(3):
-                log[r, cols[br] + i] = ref.p[i]
-            log[r, cols[br + 1]] = ref.f_d
-            log_controller(cparams, cstate, log, r, cols, bc)
-            disturb_log(disturbance, dstate, log, r, cols, bd)
-        hk = h
-        if dn != dk:  # the torque is held from this sampling instant to the next
-            hk = (T + (dn - dk)) / substeps
-        pb.plant_advance(arm, contact, tk, hk, substeps, pstate, tau, out)
-        code = 0
-        for i in range(n):
-            if not (np.isfinite(tau[i]) and np.isfinite(pstate.q[i])
-                    and np.isfinite(pstate.qd[i])):
-                code = 1
-            elif abs(pstate.qd[i]) > watch.max_speed[i]:
-                code = max(code, 2)
-        nrm, pt = contact.normal, contact.point
-        depth = -(nrm[0] * (out.p[0] - pt[0]) + nrm[1] * (out.p[1] - pt[1])
-                  + nrm[2] * (out.p[2] - pt[2]))
-        if code == 0:
-            if depth > watch.max_depth:
-                code = 3
-        if code != 0:
-            return k + 1, code
+                if not (np.isfinite(tau[i]) and np.isfinite(pstate.q[i])
+                        and np.isfinite(pstate.qd[i])):
+                    code = 1
+                elif abs(pstate.qd[i]) > watch.max_speed[i]:
+                    code = max(code, 2)
+            nrm, pt = contact.normal, contact.point
+            depth = -(nrm[0] * (out.p[0] - pt[0]) + nrm[1] * (out.p[1] - pt[1])
+                      + nrm[2] * (out.p[2] - pt[2]))
+            if code == 0:
+                if depth > watch.max_depth:
+                    code = 3
+            if code != 0:
+                return k + 1, code
     return k1, 0
 
 

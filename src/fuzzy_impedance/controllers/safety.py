@@ -31,6 +31,10 @@ task frame (:func:`supervise`) and after the kinematic inverse (:func:`limit_spe
 
 Signals: ``contact_mode`` (0 in contact, 1 re-approaching, 2 waiting after the
 approach limit), ``force_valid`` (1/0), ``learning_frozen`` (1/0), ``speed_limited`` (1/0).
+
+The four steps are compiled as functions of their own, not inlined into the controller's
+step: the loop then compiles in about 36 s instead of 45 s on the 2-core machine (a fresh
+cache), for no speed difference the host can resolve.
 """
 
 from __future__ import annotations
@@ -115,7 +119,7 @@ def initial_state():
     return SafetyState(np.zeros(9), np.full(3, np.nan))
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def supervise(params, state, f, f_n, f_d):
     """Judge this period's force sample ``f`` (3,) N (``f_n`` its normal component along
     the last normal, N) against the reference ``f_d`` (N); returns
@@ -166,7 +170,7 @@ def supervise(params, state, f, f_n, f_d):
     return valid, freeze, mode, changed
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def approach_reference(params, state, x1):
     """The normal reference offset (m) of a re-approach at the normal coordinate ``x1``
     (m): ``approach_u`` until ``approach_limit`` of travel, then 0 (mode WAITING)."""
@@ -178,7 +182,7 @@ def approach_reference(params, state, x1):
     return params.approach_u if mem[_MODE] == APPROACH else 0.0
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def limit_speed(params, state, qd, qdd):
     """Clip the joint accelerations ``qdd`` (n,) rad/s^2 in place at the speed limits
     (see the module docstring) for the measured speeds ``qd`` (n,) rad/s."""
@@ -196,7 +200,7 @@ def limit_speed(params, state, qd, qdd):
     state.mem[_LIMITED] = 1.0 if limited else 0.0
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)
 def note_torque(params, state, tau):
     """Remember whether the torque ``tau`` (n,) N m exceeds the limits (anti-windup)."""
     sat = 0.0
