@@ -210,6 +210,8 @@ class Summary:
         back = np.flatnonzero(prev & ~out)
         went = np.flatnonzero(~prev & out)
         self.breaks += int(went.size)
+        if self.window_left > 0:  # a re-contact window from an earlier chunk
+            self.peak_recontact = max(self.peak_recontact, float(np.max(fn[:self.window_left])))
         for b in back:
             began = went[went < b]
             length = b - began[-1] if began.size else self.out_rows + b
@@ -218,8 +220,6 @@ class Summary:
             self.window_left = self.window_rows
             self.peak_recontact = max(self.peak_recontact,
                                       float(np.max(fn[b:b + self.window_rows])))
-        if not back.size and self.window_left > 0:  # a window from an earlier chunk
-            self.peak_recontact = max(self.peak_recontact, float(np.max(fn[:self.window_left])))
         last_back = int(back[-1]) if back.size else -1
         self.window_left = max(0, self.window_left - (out.shape[0] - max(last_back, 0)))
         if back.size:
