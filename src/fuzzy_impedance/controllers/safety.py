@@ -54,7 +54,7 @@ SIGNALS = (Signal("contact_mode", "-"), Signal("force_valid", "-"),
            Signal("learning_frozen", "-"), Signal("speed_limited", "-"))
 
 # rows of SafetyState.mem
-_MODE, _TIMER, _X1_START, _REPEATS, _SATURATED, _VALID, _FROZEN, _LIMITED, _LOSSES = range(9)
+_MODE, _TIMER, _X1_START, _REPEATS, _SATURATED, _VALID, _FROZEN, _LIMITED = range(8)
 
 
 class Safety(NamedTuple):
@@ -106,17 +106,18 @@ class Safety(NamedTuple):
 
 
 class SafetyState(NamedTuple):
-    """``mem`` (9,): mode, its timer (periods), ``x1`` where the re-approach began (m),
+    """``mem`` (8,): mode, its timer (periods), ``x1`` where the re-approach began (m),
     repeats of the force sample, last torque saturated, and this period's force valid,
-    learning frozen, speed limited flags, the number of contact losses detected;
-    ``f_prev`` (3,): the last force sample (N)."""
+    learning frozen, speed limited flags (the losses are counted from the logged
+    ``contact_mode``: ``metrics.json`` ``contact_losses``); ``f_prev`` (3,): the last
+    force sample (N)."""
 
     mem: np.ndarray
     f_prev: np.ndarray
 
 
 def initial_state():
-    return SafetyState(np.zeros(9), np.full(3, np.nan))
+    return SafetyState(np.zeros(8), np.full(3, np.nan))
 
 
 @nb.njit(**JIT)
@@ -150,7 +151,6 @@ def supervise(params, state, f, f_n, f_d):
                 mem[_TIMER] = 0.0
             if mem[_TIMER] >= params.debounce:
                 mode = APPROACH
-                mem[_LOSSES] += 1.0
                 mem[_X1_START] = np.nan  # set at the first re-approach step
                 changed = True
         else:
